@@ -1,0 +1,31 @@
+# Two set-up commands on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test fmu bench clean venv
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[all]'
+	touch $(STAMP)
+
+fmu: $(STAMP)
+	$(PY) build/build_fmu.py
+
+demo: $(STAMP)
+	$(PY) -m drillstring_stability demo --out demo_out
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_chart.py
+	$(PY) benchmarks/bench_fmu.py
+
+clean:
+	rm -rf $(VENV) demo_out drillstring.fmu

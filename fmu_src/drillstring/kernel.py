@@ -1,0 +1,345 @@
+"""Compiled nonlinear right-hand side and fixed-step RK4 integrator (paper Eqs. 37-39, 67-69).
+
+One implementation of the nonlinear physics, written in numba's subset (plain Python
+without numba).  The arrays come from :class:`drillstring.model.ModalBasis` and
+:class:`drillstring.model.SteadyState` through :func:`pack_model`, the very objects the
+linearisation (:mod:`drillstring.linear`) is built from.
+
+State ``z = [x, r, s, x', r', s']`` as in the linear model, plus the surface angle
+``theta_top`` (the top boundary condition: imposed speed ``omega_top``, see
+:func:`top_speed`).  Kept from the paper's nonlinear equations and dropped by the
+linearisation: the bit-rock switches, the state-dependent delay, velocity-weakening
+friction, Herschel-Bulkley mud with yield stress on every node, and the x'' K3 r,
+x'^2 K2 terms.
+
+Choices where the paper's switches are ill-posed taken literally (MODEL_NOTES):
+
+* cutting FORCE stays on while the bit is stuck (the bit rests on the bottom profile);
+  only the cutting TORQUE carries H(bit speed) (Eq. 4 vs 6);
+* friction torque (a^2 sigma gamma l / 2) mu(w) H(d) H(u') without the extra sign(w):
+  mu is already odd (Eq. 5, erratum sigma);
+* stick: Karnopp band |w| < ``stick_band``: the bit torque is the one that holds the
+  bit (plus a relaxation of the residual speed with time constant STICK_RELAXATION),
+  clipped to the static limit (a^2 eps d / 2 + a^2 sigma gamma l mu_s / 2) H(d);
+* friction force sigma a l H(d) H(u') (Eq. 3) kept literally;
+* off bottom (d <= 0, bit bounce): no bit force or torque;
+* Herschel-Bulkley law regularised below ``mud.regularisation_speed`` (laws.hb_stress).
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from ._jit import njit
+from .delay_buffer import buffer_find_delay, buffer_push, buffer_push_would_drop
+from .laws import friction_coefficient, hb_stress
+
+__all__ = ["KernelModel", "pack_model", "rhs", "advance", "INFO_FIELDS", "STATUS_TEXT"]
+
+STICK_RELAXATION = 0.02  # s, decay time of the residual bit speed inside the stick band
+
+# scalar parameters in KernelModel.scalars
+(S_MASS, S_V0, S_OMEGA0, S_W0, S_T0, S_GRAVITY_FORCE, S_MUD_FORCE, S_BLADES, S_GAP_ANGLE,
+ S_CUT_FORCE, S_CUT_TORQUE, S_FRICTION_FORCE, S_FRICTION_TORQUE, S_MU_S, S_MU_K, S_C1, S_C2,
+ S_STICK_BAND, S_TAU_Y, S_KF, S_NF, S_VREG, S_MUD_AXIAL, S_MUD_TORSIONAL, S_MUD_RIGID,
+ S_SURFACE_TORQUE0, S_GJ_TOP, S_BIT_INERTIA_INV) = range(28)
+N_SCALARS = 28
+
+# entries of the info vector filled by rhs()
+INFO_FIELDS = ("wob", "tob", "depth_of_cut", "delay", "stuck", "off_bottom", "bit_speed",
+               "bit_velocity", "bit_angle", "bit_position", "surface_torque")
+(I_WOB, I_TOB, I_DEPTH, I_DELAY, I_STUCK, I_OFF, I_BIT_SPEED, I_BIT_VEL, I_BIT_ANGLE,
+ I_BIT_POS, I_SURFACE_TORQUE) = range(11)
+
+STATUS_OK, STATUS_HISTORY, STATUS_BLOWUP, STATUS_GROW = 0, 1, 2, 3
+STATUS_TEXT = {0: "ok", 1: "the delay history is too short (a stick outlasts the buffer)",
+               2: "the integration blew up (non-finite or runaway state)",
+               3: "the delay history buffer must grow before the next sample"}
+
+KernelModel = namedtuple("KernelModel", [
+    "scalars",        # (N_SCALARS,)
+    "eta", "psi",     # (Nx, q), (Nt, q) mode shapes at nodes
+    "w_nodes",        # (q,)
+    "perimeter", "gap", "radius",  # (q,) wetted perimeter pi D_o, mud gap, r_d
+    "eta_bit", "psi_bit", "dpsi_top",
+    "M1_inv", "C1", "C2", "K1", "K2",
+    "M2_inv", "C3", "C4", "K4", "K5",
+    "int_eta_inertia", "int_eta_curvature", "int_psi_inertia", "int_psi_curvature",
+    "axial_mud_ref", "torsional_mud_ref",  # (q,) steady mud force/torque per length
+])
+
+
+def pack_model(basis, steady, params) -> KernelModel:
+    """Flatten a ModalBasis + SteadyState + params into the kernel's arrays."""
+    b, r, f, mud, mat = params.bit, params.rock, params.friction, params.mud, params.material
+    a = b.radius
+    s = np.zeros(N_SCALARS)
+    s[S_MASS] = basis.mass
+    s[S_V0] = steady.penetration_rate
+    s[S_OMEGA0] = steady.omega
+    s[S_W0] = steady.wob
+    s[S_T0] = steady.bit_torque
+    s[S_GRAVITY_FORCE] = basis.mass * mat.gravity
+    s[S_MUD_FORCE] = steady.mud_force
+    s[S_BLADES] = b.n_blades
+    s[S_GAP_ANGLE] = 2.0 * math.pi / b.n_blades
+    s[S_CUT_FORCE] = a * r.intrinsic_specific_energy * b.inclination_number
+    s[S_CUT_TORQUE] = 0.5 * a ** 2 * r.intrinsic_specific_energy
+    s[S_FRICTION_FORCE] = r.contact_stress * a * b.wear_flat_length
+    s[S_FRICTION_TORQUE] = 0.5 * a ** 2 * r.contact_stress * b.geometry_coefficient * b.wear_flat_length
+    s[S_MU_S], s[S_MU_K], s[S_C1], s[S_C2] = f.mu_static, f.mu_kinetic, f.c1, f.c2
+    s[S_STICK_BAND] = f.stick_band
+    s[S_TAU_Y], s[S_KF], s[S_NF], s[S_VREG] = mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed
+    s[S_MUD_AXIAL] = 1.0 if mud.on_axial else 0.0
+    s[S_MUD_TORSIONAL] = 1.0 if mud.on_torsional else 0.0
+    s[S_MUD_RIGID] = 1.0 if (mud.on_rigid_body and mud.on_axial) else 0.0
+    s[S_SURFACE_TORQUE0] = steady.surface_torque
+    s[S_GJ_TOP] = params.material.shear_modulus * basis.polar[0]
+    M2_inv = np.linalg.inv(basis.M2)
+    s[S_BIT_INERTIA_INV] = basis.psi_bit @ M2_inv @ basis.psi_bit
+    perimeter = math.pi * basis.node_values(basis.outer_diameter)
+    radius = 0.5 * basis.node_values(basis.outer_diameter)
+    gap = basis.node_values(basis.gap)
+    ax_ref = np.zeros_like(gap)
+    to_ref = np.zeros_like(gap)
+    for i in range(len(gap)):
+        ax_ref[i] = perimeter[i] * hb_stress(steady.penetration_rate / gap[i], mud.tau_y, mud.k_f,
+                                             mud.n_f, mud.regularisation_speed / gap[i])
+        to_ref[i] = radius[i] * perimeter[i] * hb_stress(radius[i] * steady.omega / gap[i], mud.tau_y,
+                                                         mud.k_f, mud.n_f, mud.regularisation_speed / gap[i])
+    c = np.ascontiguousarray
+    return KernelModel(
+        s, c(basis.eta), c(basis.psi), c(basis.w_nodes), perimeter, gap, radius,
+        c(basis.eta_bit), c(basis.psi_bit), c(basis.dpsi_top),
+        np.linalg.inv(basis.M1), c(basis.C1), c(basis.C2), c(basis.K1), c(basis.K2),
+        M2_inv, c(basis.C3), c(basis.C4), c(basis.K4), c(basis.K5),
+        c(steady.int_eta_inertia), c(steady.int_eta_curvature),
+        c(steady.int_psi_inertia), c(steady.int_psi_curvature), ax_ref, to_ref)
+
+
+@njit
+def top_speed(omega_top):
+    """The top boundary condition (Eq. 14: phi'(0, t) = omega_top, held over a step).
+
+    The one place a torque-driven top drive would replace; it returns the surface speed
+    and angular acceleration seen by the modal equations.
+    """
+    return omega_top, 0.0
+
+
+@njit
+def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info, scratch):
+    """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code."""
+    sc = m.scalars
+    nx = m.eta.shape[0]
+    nt = m.psi.shape[0]
+    n = 1 + nx + nt
+    x = z[0]
+    xd = z[n]
+    top_w, top_acc = top_speed(omega_top)
+    # bit kinematics: angle theta_top + psi(L).s, position V0 t + x + eta(L).r (Eqs. 9, 27)
+    bit_angle = theta_top
+    bit_speed = top_w
+    for j in range(nt):
+        bit_angle += m.psi_bit[j] * z[1 + nx + j]
+        bit_speed += m.psi_bit[j] * z[n + 1 + nx + j]
+    v0 = sc[S_V0]
+    bit_pos = v0 * t + x
+    bit_vel = v0 + xd
+    for j in range(nx):
+        bit_pos += m.eta_bit[j] * z[1 + j]
+        bit_vel += m.eta_bit[j] * z[n + 1 + j]
+    # state-dependent delay: phi(L, t) - phi(L, t - tau) = 2 pi / n (Eq. 10)
+    status = buffer_find_delay(times, values, meta, t, bit_angle, bit_speed, bit_pos, bit_vel,
+                               sc[S_GAP_ANGLE], scratch)
+    if status != 0:
+        return STATUS_HISTORY
+    tau = scratch[0]
+    depth = sc[S_BLADES] * (bit_pos - scratch[1])               # Eqs. (8), (19)
+    contact = depth > 0.0
+    moving_down = bit_vel > 0.0
+    # bit force, Eqs. (3)-(4): cutting force kept in stick (MODEL_NOTES)
+    wob = 0.0
+    if contact:
+        wob = sc[S_CUT_FORCE] * depth
+        if moving_down:
+            wob += sc[S_FRICTION_FORCE]
+    # rigid body, Eq. (48) (mud: steady value held unless mud.on_rigid_body)
+    ur_d = v0 + xd
+    mud_rigid = sc[S_MUD_FORCE]
+    if sc[S_MUD_RIGID] > 0.0:
+        mud_rigid = 0.0
+        for q in range(m.w_nodes.shape[0]):
+            vq = ur_d
+            for j in range(nx):
+                vq += m.eta[j, q] * z[n + 1 + j]
+            g = m.gap[q]
+            mud_rigid += m.w_nodes[q] * m.perimeter[q] * hb_stress(vq / g, sc[S_TAU_Y], sc[S_KF], sc[S_NF],
+                                                                 sc[S_VREG] / g)
+    xdd = (sc[S_GRAVITY_FORCE] - hook_load - wob - mud_rigid) / sc[S_MASS]
+    dz[0] = xd
+    dz[n] = xdd
+    # axial modes, Eq. (49)/(38): generalised force
+    fr = scratch[4:4 + nx]
+    for i in range(nx):
+        acc = -m.eta_bit[i] * (wob - sc[S_W0])
+        acc += (v0 * v0 - ur_d * ur_d) * m.int_eta_curvature[i] - xdd * m.int_eta_inertia[i]
+        for j in range(nx):
+            acc -= (m.C1[i, j] + 2.0 * ur_d * m.C2[i, j]) * z[n + 1 + j]
+            acc -= (m.K1[i, j] + ur_d * ur_d * m.K2[i, j] + xdd * m.C2[i, j]) * z[1 + j]
+        fr[i] = acc
+    if sc[S_MUD_AXIAL] > 0.0:
+        for q in range(m.w_nodes.shape[0]):
+            vq = ur_d
+            for j in range(nx):
+                vq += m.eta[j, q] * z[n + 1 + j]
+            g = m.gap[q]
+            drag = m.perimeter[q] * hb_stress(vq / g, sc[S_TAU_Y], sc[S_KF], sc[S_NF], sc[S_VREG] / g)
+            dq = m.w_nodes[q] * (m.axial_mud_ref[q] - drag)
+            for i in range(nx):
+                fr[i] += m.eta[i, q] * dq
+    for i in range(nx):
+        dz[1 + i] = z[n + 1 + i]
+        acc = 0.0
+        for j in range(nx):
+            acc += m.M1_inv[i, j] * fr[j]
+        dz[n + 1 + i] = acc
+    # torsional modes, Eq. (50)/(39) without the bit torque first
+    fs = scratch[4 + nx:4 + nx + nt]
+    for i in range(nt):
+        acc = (v0 * v0 - ur_d * ur_d) * m.int_psi_curvature[i] - xdd * m.int_psi_inertia[i]
+        for j in range(nt):
+            acc -= (m.C3[i, j] + 2.0 * ur_d * m.C4[i, j]) * z[n + 1 + nx + j]
+            acc -= (m.K4[i, j] + ur_d * ur_d * m.K5[i, j] + xdd * m.C4[i, j]) * z[1 + nx + j]
+        fs[i] = acc
+    if sc[S_MUD_TORSIONAL] > 0.0:
+        for q in range(m.w_nodes.shape[0]):
+            wq = top_w
+            for j in range(nt):
+                wq += m.psi[j, q] * z[n + 1 + nx + j]
+            g = m.gap[q]
+            rd = m.radius[q]
+            torque = rd * m.perimeter[q] * hb_stress(rd * wq / g, sc[S_TAU_Y], sc[S_KF], sc[S_NF],
+                                                    sc[S_VREG] / g)
+            dq = m.w_nodes[q] * (m.torsional_mud_ref[q] - torque)
+            for i in range(nt):
+                fs[i] += m.psi[i, q] * dq
+    # bit torque, Eqs. (5)-(6) with the stick band (Karnopp)
+    stuck = False
+    tob = 0.0
+    band = sc[S_STICK_BAND]
+    if abs(bit_speed) < band:
+        # torque that holds the bit: psi(L).M2^-1 (fs - psi(L) (T - T0)) = -w_b / t_relax
+        free_acc = 0.0
+        for i in range(nt):
+            for j in range(nt):
+                free_acc += m.psi_bit[i] * m.M2_inv[i, j] * fs[j]
+        hold = sc[S_T0] + (free_acc + bit_speed / STICK_RELAXATION) / sc[S_BIT_INERTIA_INV]
+        limit = 0.0
+        if contact:
+            limit = sc[S_CUT_TORQUE] * depth
+            if moving_down:
+                limit += sc[S_FRICTION_TORQUE] * sc[S_MU_S]
+        if abs(hold) <= limit:
+            tob = hold
+            stuck = True
+        else:
+            tob = limit if hold > 0 else -limit
+    elif contact:
+        if bit_speed > 0.0:
+            tob = sc[S_CUT_TORQUE] * depth
+        if moving_down:
+            tob += sc[S_FRICTION_TORQUE] * friction_coefficient(bit_speed, sc[S_MU_S], sc[S_MU_K],
+                                                                sc[S_C1], sc[S_C2])
+    for i in range(nt):
+        fs[i] -= m.psi_bit[i] * (tob - sc[S_T0])
+    for i in range(nt):
+        dz[1 + nx + i] = z[n + 1 + nx + i]
+        acc = 0.0
+        for j in range(nt):
+            acc += m.M2_inv[i, j] * fs[j]
+        dz[n + 1 + nx + i] = acc
+    surface = sc[S_SURFACE_TORQUE0]
+    for j in range(nt):
+        surface -= sc[S_GJ_TOP] * m.dpsi_top[j] * z[1 + nx + j]
+    info[I_WOB] = wob
+    info[I_TOB] = tob
+    info[I_DEPTH] = depth
+    info[I_DELAY] = tau
+    info[I_STUCK] = 1.0 if stuck else 0.0
+    info[I_OFF] = 0.0 if contact else 1.0
+    info[I_BIT_SPEED] = bit_speed
+    info[I_BIT_VEL] = bit_vel
+    info[I_BIT_ANGLE] = bit_angle
+    info[I_BIT_POS] = bit_pos
+    info[I_SURFACE_TORQUE] = surface
+    return STATUS_OK
+
+
+@njit
+def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, meta, info, work):
+    """Advance ``z`` by ``n_steps`` classical RK4 steps of size ``dt`` from ``t0``.
+
+    ``theta`` is a (1,) array holding the surface angle.  After each step the bit's angle,
+    speed, position and velocity are pushed into the delay buffer.  Returns
+    (status, steps_done); on a non-zero status the state is the one after ``steps_done``
+    steps (consistent: the caller may grow the buffer and continue).  ``info`` holds the
+    bit quantities of the final state on success.
+    """
+    size = z.shape[0]
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    tmp = work[4]
+    scratch = work[5]
+    limit = 1e12
+    # k1 of each step is the right-hand side at its start (computed once: first-same-as-last)
+    st = rhs(t0, z, theta[0], omega_top, hook_load, m, times, values, meta, k1, info, scratch)
+    if st != 0:
+        return st, 0
+    for step in range(n_steps):
+        t = t0 + step * dt
+        th = theta[0]
+        for i in range(size):
+            tmp[i] = z[i] + 0.5 * dt * k1[i]
+        st = rhs(t + 0.5 * dt, tmp, th + 0.5 * dt * omega_top, omega_top, hook_load, m, times, values,
+                 meta, k2, info, scratch)
+        if st != 0:
+            return st, step
+        for i in range(size):
+            tmp[i] = z[i] + 0.5 * dt * k2[i]
+        st = rhs(t + 0.5 * dt, tmp, th + 0.5 * dt * omega_top, omega_top, hook_load, m, times, values,
+                 meta, k3, info, scratch)
+        if st != 0:
+            return st, step
+        for i in range(size):
+            tmp[i] = z[i] + dt * k3[i]
+        st = rhs(t + dt, tmp, th + dt * omega_top, omega_top, hook_load, m, times, values, meta, k4,
+                 info, scratch)
+        if st != 0:
+            return st, step
+        bad = False
+        for i in range(size):
+            tmp[i] = z[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            if not (abs(tmp[i]) < limit):
+                bad = True
+        if bad:
+            return STATUS_BLOWUP, step
+        t_new = t0 + (step + 1) * dt
+        th_new = th + dt * omega_top
+        # right-hand side at the new point: outputs, the next k1, and the sample to store
+        st = rhs(t_new, tmp, th_new, omega_top, hook_load, m, times, values, meta, k1, info, scratch)
+        if st != 0:
+            return st, step
+        # grow before a push would drop history the delay still needs (the step is redone)
+        if buffer_push_would_drop(times, meta, t_new - info[I_DELAY] - 4.0 * dt):
+            return STATUS_GROW, step
+        for i in range(size):
+            z[i] = tmp[i]
+        theta[0] = th_new
+        buffer_push(times, values, meta, t_new, info[I_BIT_ANGLE], info[I_BIT_SPEED], info[I_BIT_POS],
+                    info[I_BIT_VEL])
+    return STATUS_OK, n_steps

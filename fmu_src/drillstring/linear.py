@@ -1,0 +1,178 @@
+"""Linearisation about steady drilling: z' = A z + B y(t - tau0) (paper Eq. 45, Appendix).
+
+State z = [y, y'] with y = [x, r_1..r_Nx, s_1..s_Nt] (Eq. 40): x the axial rigid-body drift
+x = u_r - V0 t (Eq. 57), r the elastic axial and s the torsional modal coordinates.
+
+Derived from the same Galerkin equations and laws as the nonlinear simulator
+(:mod:`drillstring.kernel`), term by term:
+
+* depth of cut (Eq. 59 with Eq. 34): d - d0 = n [c . (y(t) - y(t - tau0))] with
+  c = [1, eta(L), -(V0/Omega) psi(L)];
+* bit force and torque (Eqs. 35-36, erratum sigma): dW = a eps zeta dd,
+  dT = (a^2 eps / 2) dd + (a^2 sigma gamma l / 2) mu'(Omega) psi(L) . s';
+* rigid body (Eq. 48): M x'' = -dW (- axial mud slope terms if ``mud.on_rigid_body``);
+* axial modes (Eq. 49/38): M1 r'' + int rho A eta (1 + U_s') x'' = -(K1 + V0^2 K2) r
+  - (C1 + 2 V0 C2) r' - eta(L) dW - 2 rho V0 x' int A eta U_s'' - int c_a eta (x' + eta.r');
+* torsional modes (Eq. 50/39, Eq. 21 erratum): M2 s'' + int rho J psi phi_s' x'' =
+  -(K4 + V0^2 K5) s - (C3 + 2 V0 C4) s' - psi(L) dT - 2 rho V0 x' int J psi phi_s''
+  - int c_t psi psi^T s'   (the A46 term with its outer product, MODEL_NOTES).
+
+Every delayed term enters through the depth of cut, so B = b c^T has rank one, and the
+rigid-body column satisfies A[:, 0] + B[:, 0] = 0 (the trivial root lambda = 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .laws import friction_slope
+from .model import ModalBasis, SteadyState, modal_basis, steady_state, steady_states
+from .params import DrillStringParams
+
+__all__ = ["LinearModel", "LinearBatch", "linear_model", "linear_models", "state_names"]
+
+
+def state_names(n_axial: int, n_torsional: int) -> list[str]:
+    y = ["x"] + [f"r{j + 1}" for j in range(n_axial)] + [f"s{j + 1}" for j in range(n_torsional)]
+    return y + [name + "_dot" for name in y]
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """The linear DDE z' = A z + B y(t - tau) at one operating point.
+
+    Attributes
+    ----------
+    A : (2N, 2N) array
+    B : (2N, N) array, acting on y = z[:N]
+    tau : float
+        Steady delay tau0 = 2 pi / (n Omega) (s).
+    depth_vector : (N,) array
+        c with d - d0 = n c . (y(t) - y(t - tau)).
+    shift_index : int
+        Index (0) of the rigid-body coordinate whose constant shift is a solution.
+    status : str
+        "ok" or a reason why the linearisation is singular or not finite.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    tau: float
+    depth_vector: np.ndarray
+    steady: SteadyState
+    basis: ModalBasis
+    params: DrillStringParams
+    status: str = "ok"
+    shift_index: int = 0
+
+    @property
+    def names(self) -> list[str]:
+        return state_names(self.basis.n_axial, self.basis.n_torsional)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def _mass_matrices(basis: ModalBasis, steady: SteadyState) -> np.ndarray:
+    """(k, N, N) mass matrices of y'' with the rigid-body inertia coupling (x'' terms of Eqs. 38-39)."""
+    nx, nt = basis.n_axial, basis.n_torsional
+    n, k = 1 + nx + nt, len(steady.omega)
+    mass = np.zeros((k, n, n))
+    mass[:, 0, 0] = basis.mass
+    mass[:, 1:1 + nx, 0] = steady.int_eta_inertia
+    mass[:, 1 + nx:, 0] = steady.int_psi_inertia
+    mass[:, 1:1 + nx, 1:1 + nx] = basis.M1
+    mass[:, 1 + nx:, 1 + nx:] = basis.M2
+    return mass
+
+
+@dataclass(frozen=True)
+class LinearBatch:
+    """Linear models at k operating points (same parameters otherwise).
+
+    ``A`` (k, 2N, 2N), ``B`` (k, 2N, N), ``tau`` (k,), ``omega``/``wob`` (k,), ``status``
+    (k,) strings: "ok", or "no cutting" (wob <= sigma a l: no steady drilling) or
+    "not finite" (a singular linearisation); such points have NaN matrices.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    tau: np.ndarray
+    omega: np.ndarray
+    wob: np.ndarray
+    depth_vector: np.ndarray
+    status: np.ndarray
+    steady: SteadyState
+    basis: ModalBasis
+    shift_index: int = 0
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == "ok"
+
+
+def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
+    """A, B, tau0 at the operating points (omega[i], wob[i]); the rest from ``params``."""
+    basis = modal_basis(params)
+    steady = steady_states(params, omega, wob, basis)
+    nx, nt = basis.n_axial, basis.n_torsional
+    n, k = 1 + nx + nt, len(steady.omega)
+    ix, ir, is_ = 0, slice(1, 1 + nx), slice(1 + nx, n)
+    b, r, f, mud = params.bit, params.rock, params.friction, params.mud
+    a, omega, v0 = b.radius, steady.omega, steady.penetration_rate
+    cut_force = a * r.intrinsic_specific_energy * b.inclination_number      # dW/dd
+    cut_torque = 0.5 * a ** 2 * r.intrinsic_specific_energy                  # dT/dd
+    friction_torque = 0.5 * a ** 2 * r.contact_stress * b.geometry_coefficient * b.wear_flat_length
+    mu_slope = np.array([friction_slope(w, f.mu_static, f.mu_kinetic, f.c1, f.c2) for w in omega])
+
+    # depth of cut, Eq. (59) with Eq. (34): c = [1, eta(L), -(V0/Omega) psi(L)]
+    depth = np.zeros((k, n))
+    depth[:, 0] = 1.0
+    depth[:, ir] = basis.eta_bit
+    depth[:, is_] = -(v0 / omega)[:, None] * basis.psi_bit
+    force_per_depth = np.concatenate([[-cut_force], -cut_force * basis.eta_bit, -cut_torque * basis.psi_bit])
+
+    v = v0[:, None, None]
+    stiff = np.zeros((k, n, n))
+    damp = np.zeros((k, n, n))
+    stiff[:, ir, ir] = -(basis.K1 + v ** 2 * basis.K2)
+    damp[:, ir, ir] = -(basis.C1 + 2.0 * v * basis.C2)
+    damp[:, ir, ix] = -2.0 * v0[:, None] * steady.int_eta_curvature
+    stiff[:, is_, is_] = -(basis.K4 + v ** 2 * basis.K5)
+    damp[:, is_, is_] = -(basis.C3 + 2.0 * v * basis.C4) \
+        - friction_torque * mu_slope[:, None, None] * np.outer(basis.psi_bit, basis.psi_bit)  # A46
+    damp[:, is_, ix] = -2.0 * v0[:, None] * steady.int_psi_curvature                         # A44
+    w = basis.w_nodes
+    if mud.on_axial:
+        ca = steady.axial_drag_slope * w                                            # (k, q)
+        damp[:, ir, ix] += -(ca @ basis.eta.T)                                      # A34 mud part
+        damp[:, ir, ir] += -np.einsum("iq,kq,jq->kij", basis.eta, ca, basis.eta)   # A35 outer product
+        if mud.on_rigid_body:
+            damp[:, ix, ix] += -ca.sum(axis=1)
+            damp[:, ix, ir] += -(ca @ basis.eta.T)
+    if mud.on_torsional:
+        ct = steady.torsional_drag_slope * w
+        damp[:, is_, is_] += -np.einsum("iq,kq,jq->kij", basis.psi, ct, basis.psi)  # A46 mud part
+
+    mass = _mass_matrices(basis, steady)
+    delay_coupling = b.n_blades * force_per_depth[None, :, None] * depth[:, None, :]
+    A = np.zeros((k, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = np.linalg.solve(mass, stiff + delay_coupling)
+    A[:, n:, n:] = np.linalg.solve(mass, damp)
+    B = np.zeros((k, 2 * n, n))
+    B[:, n:, :] = -np.linalg.solve(mass, delay_coupling)
+    finite = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(B), axis=(1, 2))
+    status = np.where(~np.isfinite(steady.depth_of_cut), "no cutting", np.where(finite, "ok", "not finite"))
+    return LinearBatch(A=A, B=B, tau=steady.delay, omega=omega, wob=steady.wob, depth_vector=depth,
+                       status=status, steady=steady, basis=basis)
+
+
+def linear_model(params: DrillStringParams) -> LinearModel:
+    """A, B and tau0 of the linearised model at ``params.operating``."""
+    batch = linear_models(params, [params.operating.omega], [params.operating.wob])
+    return LinearModel(A=batch.A[0], B=batch.B[0], tau=float(batch.tau[0]),
+                       depth_vector=batch.depth_vector[0], steady=steady_state(params, batch.basis),
+                       basis=batch.basis, params=params, status=str(batch.status[0]))

@@ -1,0 +1,317 @@
+"""Galerkin model of the two-section drill string and its steady drilling state.
+
+:class:`ModalBasis` holds what does not depend on the operating point: section properties,
+the mode shapes sampled on Gauss-Legendre nodes, and the Galerkin matrices of
+Eqs. (49)-(50) (M1, C1, C2, K1, K2, K3 axial; M2, C3, C4, K4, K5, K6 torsional).
+:class:`SteadyState` adds the operating point: d0, V0, tau0, T0, H0 (Eqs. 16-19, 58,
+44) and the steady profiles U_s, phi_s (Eqs. 28-30).  Both the linearisation
+(:mod:`drillstring.linear`) and the nonlinear simulator (:mod:`drillstring.simulator`)
+are built from these two objects only.
+
+Conventions: x points down from the surface; U_s' = N/EA with N the axial force
+(tension positive); W0 is the steady bit force (the parameter ``operating.wob``), and
+the hook load follows as H0 = M g - W0 - F_mud (MODEL_NOTES: the steady mud drag is
+included; Eq. 19 is its mud-free special case).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .laws import friction_coefficient, hb_slope, hb_stress
+from .modes import BarModes, axial_modes, torsional_modes
+from .params import DrillStringParams
+
+__all__ = ["ModalBasis", "SteadyState", "modal_basis", "steady_state", "steady_states"]
+
+# parameters that the steady state needs but the modal basis does not
+_OPERATING_GROUPS = ("operating", "mud", "simulation", "rock", "bit", "friction")
+
+
+@dataclass(frozen=True)
+class ModalBasis:
+    """Section properties, mode shapes on quadrature nodes and Galerkin matrices.
+
+    Arrays with a trailing dimension q are sampled at the quadrature nodes ``x_nodes``
+    and integrate with ``w_nodes`` (integral f dx = f @ w_nodes).
+    """
+
+    L1: float
+    L: float
+    density: float
+    area: tuple[float, float]            # cross-sections A1, A2 (m2)
+    polar: tuple[float, float]           # polar moments J1, J2 (m4)
+    outer_diameter: tuple[float, float]  # D_o of pipe and collar (m)
+    gap: tuple[float, float]             # mud gap Delta = (d_well - D_o)/2 (m)
+    mass: float                          # total string mass M (kg)
+    x_nodes: np.ndarray                  # (q,)
+    w_nodes: np.ndarray                  # (q,)
+    section: np.ndarray                  # (q,) 0 pipe, 1 collar
+    axial: BarModes
+    torsional: BarModes
+    eta: np.ndarray                      # (Nx, q) axial shapes
+    deta: np.ndarray                     # (Nx, q) their slopes
+    psi: np.ndarray                      # (Nt, q)
+    dpsi: np.ndarray                     # (Nt, q)
+    eta_bit: np.ndarray                  # (Nx,) eta(L)
+    psi_bit: np.ndarray                  # (Nt,) psi(L)
+    dpsi_top: np.ndarray                 # (Nt,) psi'(0) (surface torque)
+    M1: np.ndarray
+    K1: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+    K2: np.ndarray
+    M2: np.ndarray
+    K4: np.ndarray
+    C3: np.ndarray
+    C4: np.ndarray
+    K5: np.ndarray
+    rayleigh_axial: tuple[float, float]      # (alpha_a, beta_a)
+    rayleigh_torsional: tuple[float, float]  # (alpha_t, beta_t)
+
+    @property
+    def n_axial(self) -> int:
+        return self.eta.shape[0]
+
+    @property
+    def n_torsional(self) -> int:
+        return self.psi.shape[0]
+
+    @property
+    def K3(self) -> np.ndarray:
+        """Coefficient of x'' r (from rho A u_r'' u_x): equals C2."""
+        return self.C2
+
+    @property
+    def C4_K6(self) -> np.ndarray:
+        return self.C4
+
+    def node_values(self, pair) -> np.ndarray:
+        """Section-wise constant property (pipe, collar) sampled at the nodes."""
+        return np.where(self.section == 0, pair[0], pair[1])
+
+
+def _rayleigh(ratio: float, w1: float, w2: float) -> tuple[float, float]:
+    """Rayleigh coefficients giving damping ratio ``ratio`` at w1 and w2 (Eq. 31)."""
+    alpha = 2.0 * ratio * w1 * w2 / (w1 + w2)
+    beta = 2.0 * ratio / (w1 + w2)
+    return alpha, beta
+
+
+def _basis_key(params: DrillStringParams) -> tuple:
+    keep = ("geometry.", "material.", "modes.", "damping.")
+    return tuple((k, v) for k, v in params.to_dict().items() if k.startswith(keep))
+
+
+def modal_basis(params: DrillStringParams) -> ModalBasis:
+    """The :class:`ModalBasis` of ``params`` (cached on the parameters it depends on)."""
+    return _modal_basis_cached(_basis_key(params))
+
+
+@lru_cache(maxsize=64)
+def _modal_basis_cached(key: tuple) -> ModalBasis:
+    v = dict(key)
+    g = lambda name: v[f"geometry.{name}"]  # noqa: E731
+    rho, E, G = v["material.density"], v["material.youngs_modulus"], v["material.shear_modulus"]
+    L1, L2 = g("pipe_length"), g("collar_length")
+    L = L1 + L2
+    do = (g("pipe_outer_diameter"), g("collar_outer_diameter"))
+    di = (g("pipe_inner_diameter"), g("collar_inner_diameter"))
+    area = tuple(math.pi / 4.0 * (o ** 2 - i ** 2) for o, i in zip(do, di))
+    polar = tuple(math.pi / 32.0 * (o ** 4 - i ** 4) for o, i in zip(do, di))
+    gap = tuple((g("borehole_diameter") - o) / 2.0 for o in do)
+    mass = rho * (area[0] * L1 + area[1] * L2)
+
+    n_x, n_t, n_q = v["modes.n_axial"], v["modes.n_torsional"], v["modes.quadrature_nodes"]
+    n_q = n_q or max(16, 4 * max(n_x, n_t))
+    ax_all = axial_modes(L1, L2, area[0], area[1], math.sqrt(E / rho), max(n_x, 2))
+    to_all = torsional_modes(L1, L2, polar[0], polar[1], math.sqrt(G / rho), max(n_t, 2))
+    ax = BarModes(ax_all.wavenumber[:n_x], ax_all.frequency[:n_x], ax_all.coeffs[:n_x], L1, L)
+    to = BarModes(to_all.wavenumber[:n_t], to_all.frequency[:n_t], to_all.coeffs[:n_t], L1, L)
+
+    nodes, weights = np.polynomial.legendre.leggauss(n_q)
+    x = np.concatenate([0.5 * L1 * (nodes + 1.0), L1 + 0.5 * L2 * (nodes + 1.0)])
+    w = np.concatenate([0.5 * L1 * weights, 0.5 * L2 * weights])
+    section = np.concatenate([np.zeros(n_q, dtype=np.int64), np.ones(n_q, dtype=np.int64)])
+    A_q = np.where(section == 0, area[0], area[1])
+    J_q = np.where(section == 0, polar[0], polar[1])
+    eta, deta = ax.evaluate(x)
+    psi, dpsi = to.evaluate(x)
+
+    def gram(f, a, b):  # integral f a b^T
+        return (a * (f * w)) @ b.T
+
+    # Galerkin of Eq. (20): rho A [u_tt + 2 u_r' u_xt + u_r'' (1 + u_x) + u_r'^2 u_xx] = EA u_xx ...
+    M1 = gram(rho * A_q, eta, eta)
+    K1 = gram(E * A_q, deta, deta)          # int EA eta' eta'^T (weak form, free ends)
+    C2 = gram(rho * A_q, eta, deta)         # int rho A eta eta'^T  (also K3)
+    K2 = -gram(rho * A_q, deta, deta)       # int rho A eta eta''^T by parts (junction terms cancel)
+    M2 = gram(rho * J_q, psi, psi)
+    K4 = gram(G * J_q, dpsi, dpsi)
+    C4 = gram(rho * J_q, psi, dpsi)         # also K6
+    K5 = -gram(rho * J_q, dpsi, dpsi)
+    ra = _rayleigh(v["damping.axial_ratio"], *ax_all.frequency[:2])
+    rt = _rayleigh(v["damping.torsional_ratio"], *to_all.frequency[:2])
+    C1 = ra[0] * M1 + ra[1] * K1            # Eq. (31)
+    C3 = rt[0] * M2 + rt[1] * K4
+    eta_bit, _ = ax.evaluate([L])
+    psi_bit, _ = to.evaluate([L])
+    _, dpsi_top = to.evaluate([0.0])
+    return ModalBasis(
+        L1=L1, L=L, density=rho, area=area, polar=polar, outer_diameter=do, gap=gap, mass=mass,
+        x_nodes=x, w_nodes=w, section=section, axial=ax, torsional=to,
+        eta=eta, deta=deta, psi=psi, dpsi=dpsi,
+        eta_bit=eta_bit[:, 0], psi_bit=psi_bit[:, 0], dpsi_top=dpsi_top[:, 0],
+        M1=M1, K1=K1, C1=C1, C2=C2, K2=K2, M2=M2, K4=K4, C3=C3, C4=C4, K5=K5,
+        rayleigh_axial=ra, rayleigh_torsional=rt,
+    )
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """Steady drilling at the operating point (Eqs. 16-19, 28-30, 44, 58).
+
+    Attributes are SI: ``depth_of_cut`` d0 (m per revolution), ``penetration_rate`` V0
+    (m/s), ``delay`` tau0 (s), ``bit_torque`` T0 (N.m), ``wob`` W0 (N), ``hook_load`` H0
+    (N), ``mud_force`` (N, steady axial mud drag on the string), ``mud_torque`` (N.m),
+    ``surface_torque`` (N.m).  Node arrays: ``axial_strain`` U_s', ``axial_curvature``
+    U_s'', ``twist_rate`` phi_s', ``twist_curvature`` phi_s''.
+    """
+
+    omega: float
+    wob: float
+    depth_of_cut: float
+    penetration_rate: float
+    delay: float
+    bit_torque: float
+    hook_load: float
+    mud_force: float
+    mud_torque: float
+    surface_torque: float
+    axial_strain: np.ndarray
+    axial_curvature: np.ndarray
+    twist_rate: np.ndarray
+    twist_curvature: np.ndarray
+    axial_drag_slope: np.ndarray      # (q,) d(mud force per length)/dv at V0, N.s/m2
+    torsional_drag_slope: np.ndarray  # (q,) d(mud torque per length)/dw at Omega, N.s
+    int_eta_inertia: np.ndarray       # (Nx,) int rho A eta (1 + U_s')
+    int_eta_curvature: np.ndarray     # (Nx,) int rho A eta U_s''
+    int_psi_inertia: np.ndarray       # (Nt,) int rho J psi phi_s'
+    int_psi_curvature: np.ndarray     # (Nt,) int rho J psi phi_s''
+
+
+def _per_section(basis: ModalBasis, values) -> np.ndarray:
+    """Broadcast (pipe, collar) values to the nodes."""
+    return np.where(basis.section == 0, values[0], values[1])
+
+
+def mud_axial_law(basis: ModalBasis, params: DrillStringParams, speed: float, slope: bool = False):
+    """Axial mud drag per unit length (N/m), or its speed slope (N.s/m2), per section.
+
+    Eq. (9) per unit length with A_d -> wetted perimeter pi D_o (MODEL_NOTES erratum):
+    pi D_o tau_HB(v / Delta); the law of :func:`drillstring.laws.hb_stress`.
+    """
+    mud = params.mud
+    law = hb_slope if slope else hb_stress
+    out = []
+    for do, gap in zip(basis.outer_diameter, basis.gap):
+        value = law(speed / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
+        out.append(math.pi * do * value / (gap if slope else 1.0))
+    return tuple(out)
+
+
+def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega: float, slope: bool = False):
+    """Torsional mud torque per unit length (N.m/m), or its slope in w (N.m.s/m), per section.
+
+    Eq. (10) per unit length: r_d pi D_o tau_HB(r_d w / Delta), r_d = D_o/2.
+    """
+    mud = params.mud
+    law = hb_slope if slope else hb_stress
+    out = []
+    for do, gap in zip(basis.outer_diameter, basis.gap):
+        rd = 0.5 * do
+        value = law(rd * omega / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
+        out.append(rd * math.pi * do * value * (rd / gap if slope else 1.0))
+    return tuple(out)
+
+
+def steady_state(params: DrillStringParams, basis: ModalBasis | None = None) -> SteadyState:
+    """Steady drilling at ``params.operating`` (omega, wob): scalars and (q,) node arrays."""
+    batch = steady_states(params, [params.operating.omega], [params.operating.wob], basis)
+    return SteadyState(**{name: (float(value[0]) if value.ndim == 1 else value[0])
+                          for name, value in batch.__dict__.items()})
+
+
+def _section_law(law, args, speeds) -> np.ndarray:
+    """Evaluate a per-section law for every speed -> (k, 2)."""
+    return np.array([law(*args, float(s)) for s in speeds]).reshape(len(speeds), 2)
+
+
+def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | None = None) -> SteadyState:
+    """Steady drilling at many operating points: every field gets a leading dimension k.
+
+    ``omega`` (rad/s) and ``wob`` (N) are (k,) arrays; the other parameters are those of
+    ``params``.  Operating points without cutting (wob <= sigma a l) give NaN fields.
+    """
+    basis = basis or modal_basis(params)
+    omega = np.asarray(omega, dtype=float).reshape(-1)
+    wob = np.asarray(wob, dtype=float).reshape(-1)
+    b, r, f, mud = params.bit, params.rock, params.friction, params.mud
+    rho, grav = params.material.density, params.material.gravity
+    a = b.radius
+    friction_load = r.contact_stress * a * b.wear_flat_length
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d0 = (wob - friction_load) / (a * r.intrinsic_specific_energy * b.inclination_number)  # Eq. (18)
+        d0 = np.where(d0 > 0, d0, np.nan)
+        v0 = omega * d0 / (2.0 * math.pi)                                                      # Eq. (58)
+        tau0 = 2.0 * math.pi / (b.n_blades * omega)                                           # Eq. (44)
+    mu0 = np.array([friction_coefficient(w, f.mu_static, f.mu_kinetic, f.c1, f.c2) for w in omega])
+    # Eq. (16) with the erratum: friction factor sigma, not epsilon
+    t0 = 0.5 * a ** 2 * r.intrinsic_specific_energy * d0 + 0.5 * a ** 2 * r.contact_stress \
+        * b.geometry_coefficient * b.wear_flat_length * mu0
+
+    k = len(omega)
+    x, w, sec = basis.x_nodes, basis.w_nodes, basis.section
+    none = np.zeros((k, 2))
+    ax = (basis, params)
+    drag_s = _section_law(mud_axial_law, ax, v0) if mud.on_axial else none
+    torque_s = _section_law(mud_torsional_law, ax, omega) if mud.on_torsional else none
+    ax_slope_s = _section_law(lambda *s: mud_axial_law(*s, slope=True), ax, v0) if mud.on_axial else none
+    to_slope_s = (_section_law(lambda *s: mud_torsional_law(*s, slope=True), ax, omega)
+                  if mud.on_torsional else none)
+    nodes = lambda pair: np.where(sec == 0, pair[:, :1], pair[:, 1:])  # noqa: E731  (k, q)
+    drag, torque = nodes(drag_s), nodes(torque_s)
+    mud_force, mud_torque = drag @ w, torque @ w
+    hook = basis.mass * grav - wob - mud_force                  # Eq. (19) with the steady mud drag
+
+    A_q = basis.node_values(basis.area)
+    J_q = basis.node_values(basis.polar)
+    E, G = params.material.youngs_modulus, params.material.shear_modulus
+    # axial force N(x): N(0) = H0, N' = -(rho A g - drag) (Eq. 28; rho A V0^2 ~ 1e-11 EA dropped)
+    load = rho * A_q * grav - drag
+    load_pipe = rho * basis.area[0] * grav - drag_s[:, :1]
+    load_collar = rho * basis.area[1] * grav - drag_s[:, 1:]
+    n_force = np.where(sec == 0, hook[:, None] - load_pipe * x,
+                       hook[:, None] - load_pipe * basis.L1 - load_collar * (x - basis.L1))
+    strain = n_force / (E * A_q)
+    curvature = -load / (E * A_q)
+    # torque in the string: GJ phi_s'(x) = -T0 - int_x^L t_mud (Eq. 29/30)
+    t_pipe, t_collar = torque_s[:, :1], torque_s[:, 1:]
+    L2 = basis.L - basis.L1
+    tail = np.where(sec == 0, t_pipe * (basis.L1 - x) + t_collar * L2, t_collar * (basis.L - x))
+    twist_rate = (-t0[:, None] - tail) / (G * J_q)
+    twist_curv = torque / (G * J_q)
+    wa, wj = rho * A_q * w, rho * J_q * w
+    return SteadyState(
+        omega=omega, wob=wob, depth_of_cut=d0, penetration_rate=v0, delay=tau0, bit_torque=t0,
+        hook_load=hook, mud_force=mud_force, mud_torque=mud_torque, surface_torque=t0 + mud_torque,
+        axial_strain=strain, axial_curvature=curvature, twist_rate=twist_rate, twist_curvature=twist_curv,
+        axial_drag_slope=nodes(ax_slope_s), torsional_drag_slope=nodes(to_slope_s),
+        int_eta_inertia=(wa * (1.0 + strain)) @ basis.eta.T,
+        int_eta_curvature=(wa * curvature) @ basis.eta.T,
+        int_psi_inertia=(wj * twist_rate) @ basis.psi.T,
+        int_psi_curvature=(wj * twist_curv) @ basis.psi.T,
+    )

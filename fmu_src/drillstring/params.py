@@ -1,0 +1,392 @@
+"""Parameter schema of the drill-string model: the one place where a parameter is declared.
+
+Every parameter of the paper's Tables 1 and 2, and every one the paper leaves out
+(MODEL_NOTES "What the paper leaves out"), is declared once in :data:`SCHEMA` with its SI
+unit, description, default, valid range and provenance.  :class:`DrillStringParams` holds
+one set of values; it loads from and saves to TOML, derives variants with
+:meth:`DrillStringParams.replace`, and validates every value at construction, collecting
+every problem into one :class:`ParameterError`.
+
+The TOML layout is the dotted schema path: group tables with keys, e.g.::
+
+    [mud]
+    k_f = 2.0
+    [operating]
+    omega = 20.0
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+__all__ = ["Field", "Group", "SCHEMA", "FIELDS", "DrillStringParams", "ParameterError"]
+
+
+class ParameterError(ValueError):
+    """Invalid drill-string parameters; ``problems`` lists one message per bad field."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        lines = "\n  - ".join(self.problems)
+        super().__init__(f"{len(self.problems)} invalid drill-string parameter(s):\n  - {lines}")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One parameter: name inside its group, SI unit, default and allowed range.
+
+    ``low``/``high`` bound the value (``None``: unbounded); ``low_open``/``high_open``
+    exclude the bound itself.  ``kind`` is ``float``, ``int`` or ``bool``.
+    ``structural`` fields change the size of the model (fixed in the FMU).
+    """
+
+    name: str
+    unit: str
+    default: Any
+    description: str
+    provenance: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    kind: type = float
+    structural: bool = False
+    group: str = ""
+
+    @property
+    def path(self) -> str:
+        return f"{self.group}.{self.name}"
+
+    def range_text(self) -> str:
+        if self.kind is bool:
+            return "true or false"
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        left = "(" if (self.low_open or self.low is None) else "["
+        right = ")" if (self.high_open or self.high is None) else "]"
+        what = "an integer" if self.kind is int else "a finite number"
+        return f"{what} in {left}{lo}, {hi}{right}"
+
+    def check(self, value: Any) -> str | None:
+        """Return a problem message for ``value``, or None when it is allowed."""
+        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
+        head = f"{self.path} = {value!r}{unit}"
+        if self.kind is bool:
+            return None if isinstance(value, bool) else f"{head}: must be true or false"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{head}: must be {self.range_text()}"
+        if self.kind is int and (not float(value).is_integer()):
+            return f"{head}: must be {self.range_text()}"
+        if not math.isfinite(value):
+            return f"{head}: must be {self.range_text()} (got a non-finite number)"
+        too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
+        too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
+        if too_low or too_high:
+            return f"{head}: allowed is {self.range_text()}{unit}"
+        return None
+
+
+@dataclass(frozen=True)
+class Group:
+    name: str
+    description: str
+    fields: tuple[Field, ...]
+
+
+def _group(name: str, description: str, *fields: Field) -> Group:
+    return Group(name, description, tuple(Field(**{**f.__dict__, "group": name}) for f in fields))
+
+
+F = Field
+POS = dict(low=0.0, low_open=True)
+NONNEG = dict(low=0.0)
+
+SCHEMA: tuple[Group, ...] = (
+    _group(
+        "geometry", "String geometry: drill pipe (section 1, top) and drill collar/BHA (section 2)",
+        F("pipe_length", "m", 1200.0, "Length L1 of the drill-pipe section", "Table 1", **POS),
+        F("collar_length", "m", 200.0, "Length L2 of the drill-collar (BHA) section", "Table 1", **POS),
+        F("pipe_outer_diameter", "m", 0.127, "Drill-pipe outer diameter D_o^p", "Table 1", **POS),
+        F("pipe_inner_diameter", "m", 0.108, "Drill-pipe inner diameter D_i^p", "Table 1", **NONNEG),
+        F("collar_outer_diameter", "m", 0.1524, "Drill-collar outer diameter D_o^c", "Table 1", **POS),
+        F("collar_inner_diameter", "m", 0.0572, "Drill-collar inner diameter D_i^c", "Table 1", **NONNEG),
+        F("borehole_diameter", "m", 0.216,
+          "Borehole diameter d_well; sets the mud gap Delta = (d_well - D_o)/2 (Eq. 9)",
+          "assumed: equal to the bit diameter 2a (MODEL_NOTES)", **POS),
+    ),
+    _group(
+        "material", "String material and gravity",
+        F("density", "kg/m3", 8000.0, "Steel density rho", "Table 1", **POS),
+        F("youngs_modulus", "Pa", 200e9, "Young's modulus E", "Table 1", **POS),
+        F("shear_modulus", "Pa", 77e9, "Shear modulus G", "Table 1", **POS),
+        F("gravity", "m/s2", 9.81, "Acceleration of gravity g", "assumed (standard gravity)", **NONNEG),
+    ),
+    _group(
+        "bit", "Drag bit (Detournay-Defourny law, Eqs. 3-6)",
+        F("radius", "m", 0.108, "Bit radius a", "Table 1", **POS),
+        F("n_blades", "1", 4, "Number of blades n (delay 2*pi/(n*Omega), Eq. 44)",
+          "assumed (MODEL_NOTES: n = 4)", low=1, high=64, kind=int, structural=True),
+        F("wear_flat_length", "m", 1.2e-3, "Wear-flat length l", "Table 1", **NONNEG),
+        F("geometry_coefficient", "1", 1.0, "Bit geometry coefficient gamma", "Table 1", **POS),
+        F("inclination_number", "1", 0.6, "Cutter inclination number zeta", "Table 1", **POS),
+    ),
+    _group(
+        "rock", "Rock",
+        F("intrinsic_specific_energy", "Pa", 60e6, "Intrinsic specific energy epsilon", "Table 1", **POS),
+        F("contact_stress", "Pa", 60e6, "Wear-flat contact stress sigma", "Table 1", **NONNEG),
+    ),
+    _group(
+        "friction", "Wear-flat friction law mu(w) (Eq. 7, erratum form of MODEL_NOTES)",
+        F("mu_static", "1", 1.6, "Static friction coefficient mu_s (Table 1 'mu_0')", "Table 1", **NONNEG),
+        F("mu_kinetic", "1", 1.0, "Kinetic friction coefficient mu_k (Table 1 'mu_1')", "Table 1", **NONNEG),
+        F("c1", "s/rad", 1000.0, "Regularisation constant c1 of the atan factor",
+          "assumed (MODEL_NOTES: c1 of order 1000 s/rad)", **POS),
+        F("c2", "s/rad", 0.06, "Velocity-weakening constant c2",
+          "calibrated: with mud.k_f, W0 boundary at Omega = 20 rad/s near 44.6 kN (MODEL_NOTES)",
+          **NONNEG),
+        F("stick_band", "rad/s", 0.02,
+          "Karnopp stick band: for |bit speed| below it the bit torque holds the bit, "
+          "clipped to the static limit (nonlinear model only)",
+          "assumed (numerical regularisation; far below Omega so the linearisation is exact)",
+          **POS),
+    ),
+    _group(
+        "mud", "Herschel-Bulkley drilling mud (Eqs. 8-10)",
+        F("k_f", "Pa.s^n", 1.99, "Consistency index k_f (unit Pa.s^n_f)",
+          "calibrated: W0 boundary at Omega = 20 rad/s between 44.5 and 44.7 kN (Fig. 3, points B/A)",
+          low=0.0, high=50.0),
+        F("n_f", "1", 0.5, "Power-law exponent n_f", "assumed: Table 2 range 0-1 (MODEL_NOTES: n_f = 0.5)",
+          low=0.0, high=1.0),
+        F("tau_y", "Pa", 5.0, "Herschel-Bulkley yield stress tau_Hy", "Table 2 (mid of 3-7 Pa)", **NONNEG),
+        F("on_axial", "", True, "Mud drag on the elastic axial motion (Eqs. 20/28)", "paper", kind=bool),
+        F("on_torsional", "", True, "Mud drag on the torsional motion (Eqs. 21/29)", "paper", kind=bool),
+        F("on_rigid_body", "", False,
+          "Mud drag also on the axial rigid-body motion x (the paper's Eq. 48 has none; "
+          "off: its steady value is held constant there)",
+          "paper (Eq. 48); option per MODEL_NOTES", kind=bool),
+        F("regularisation_speed", "m/s", 1e-4,
+          "Speed below which the Herschel-Bulkley law is replaced by its tangent through zero "
+          "(nonlinear model only)", "assumed (MODEL_NOTES: exact above 1e-4 m/s)", **POS),
+    ),
+    _group(
+        "damping", "Structural (Rayleigh) damping, Eq. 31",
+        F("axial_ratio", "1", 0.08,
+          "Axial damping ratio, fitted by Rayleigh coefficients at the first two axial modes",
+          "calibrated: low-speed boundary near 15-16 rad/s with 4 axial modes (MODEL_NOTES)",
+          low=0.0, high=1.0),
+        F("torsional_ratio", "1", 0.0015,
+          "Torsional damping ratio xi_t, fitted by Rayleigh coefficients at the first two "
+          "torsional modes", "Table 1", low=0.0, high=1.0),
+    ),
+    _group(
+        "operating", "Operating point of steady drilling",
+        F("omega", "rad/s", 20.0, "Nominal rotary speed Omega at the surface", "Fig. 3-5 (Omega = 20 rad/s)",
+          low=0.0, low_open=True, high=1000.0),
+        F("wob", "N", 44.0e3, "Nominal weight on bit W0 (steady bit force)",
+          "Fig. 4 neighbourhood (stable side of the 44.6 kN boundary)", **POS),
+    ),
+    _group(
+        "modes", "Galerkin discretisation",
+        F("n_axial", "1", 4, "Number of elastic axial modes N_x", "Fig. 3 (converged with 4)",
+          low=0, high=40, kind=int, structural=True),
+        F("n_torsional", "1", 1, "Number of torsional modes N_t", "Fig. 3 (converged with 1)",
+          low=1, high=40, kind=int, structural=True),
+        F("quadrature_nodes", "1", 0,
+          "Gauss-Legendre nodes per section for the mode and mud integrals; 0 = automatic, "
+          "max(16, 4 * max(n_axial, n_torsional)) (Galerkin matrices exact to ~1e-13)",
+          "assumed (checked against 48 nodes in the tests)", low=0, high=400, kind=int,
+          structural=True),
+    ),
+    _group(
+        "simulation", "Nonlinear time simulation",
+        F("time_step", "s", 1e-3, "Internal fixed RK4 step", "assumed (converged, see tests)",
+          low=1e-6, high=0.02),
+        F("max_delay", "s", 20.0,
+          "Longest bit-rock delay the history buffer holds at first (a longer stick doubles it, "
+          "up to 16 times)", "assumed", low=0.1, high=3600.0),
+        F("bit_speed_perturbation", "1", -1.0,
+          "Initial disturbance of the bit speed as a fraction of operating.omega, carried by the "
+          "torsional modes (0: exact steady drilling; -1: the bit at rest at t = 0, which at the "
+          "defaults falls into a stick-slip limit cycle although steady drilling is linearly stable)",
+          "assumed (shows the dynamics in the default run)", low=-10.0, high=10.0),
+        F("bit_velocity_perturbation", "m/s", 0.0,
+          "Initial disturbance of the bit's axial velocity (0: exact steady drilling)", "assumed",
+          low=-10.0, high=10.0),
+    ),
+)
+
+FIELDS: dict[str, Field] = {f.path: f for g in SCHEMA for f in g.fields}
+GROUPS: dict[str, Group] = {g.name: g for g in SCHEMA}
+
+
+def _coerce(field: Field, value: Any) -> Any:
+    if field.kind is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if field.kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+class _GroupView:
+    """Read-only attribute access to one group's values: ``params.mud.k_f``."""
+
+    __slots__ = ("_group", "_values")
+
+    def __init__(self, group: str, values: Mapping[str, Any]):
+        object.__setattr__(self, "_group", group)
+        object.__setattr__(self, "_values", values)
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self._values[f"{self._group}.{name}"]
+        except KeyError:
+            raise AttributeError(_unknown_message(f"{self._group}.{name}")) from None
+
+    def __setattr__(self, name, value):
+        raise AttributeError("DrillStringParams is immutable; use replace(**{'group.name': value})")
+
+    def __repr__(self) -> str:
+        items = ", ".join(f"{k.split('.', 1)[1]}={v!r}" for k, v in self._values.items()
+                          if k.startswith(self._group + "."))
+        return f"{self._group}({items})"
+
+
+def _unknown_message(path: str) -> str:
+    close = difflib.get_close_matches(path, list(FIELDS), n=1, cutoff=0.5)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"{path}: unknown parameter{hint}"
+
+
+class DrillStringParams:
+    """One validated set of drill-string parameters (immutable).
+
+    ``DrillStringParams()`` gives the calibrated defaults.  Keyword arguments are dotted
+    schema paths or group names with dicts, e.g.
+    ``DrillStringParams(**{"mud.k_f": 3.0})`` or ``DrillStringParams(mud={"k_f": 3.0})``.
+
+    Raises
+    ------
+    ParameterError
+        listing every bad field (value, unit, allowed range) and every unknown key.
+    """
+
+    def __init__(self, values: Mapping[str, Any] | None = None, **changes: Any):
+        flat = dict(values or {})
+        flat.update(changes)
+        problems: list[str] = []
+        merged = {path: f.default for path, f in FIELDS.items()}
+        for key, value in _flatten(flat).items():
+            if key not in FIELDS:
+                problems.append(_unknown_message(key))
+                continue
+            merged[key] = _coerce(FIELDS[key], value)
+        for path, field in FIELDS.items():
+            msg = field.check(merged[path])
+            if msg:
+                problems.append(msg)
+        if not problems:
+            problems.extend(_cross_checks(merged))
+        if problems:
+            raise ParameterError(problems)
+        self._values = merged
+
+    # --- access ---------------------------------------------------------------------
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        if name in GROUPS:
+            return _GroupView(name, self._values)
+        raise AttributeError(f"{name}: unknown parameter group; groups are {', '.join(GROUPS)}")
+
+    def __getitem__(self, path: str) -> Any:
+        if path not in self._values:
+            raise KeyError(_unknown_message(path))
+        return self._values[path]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, DrillStringParams) and other._values == self._values
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._values.items()))
+
+    def __repr__(self) -> str:
+        changed = {k: v for k, v in self._values.items() if v != FIELDS[k].default}
+        return f"DrillStringParams({changed!r})" if changed else "DrillStringParams()"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat mapping dotted path -> value."""
+        return dict(self._values)
+
+    def replace(self, **changes: Any) -> "DrillStringParams":
+        """A new parameter set with ``changes`` (dotted paths) applied and validated."""
+        return DrillStringParams({**self._values, **_flatten(changes)})
+
+    # --- TOML -----------------------------------------------------------------------
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "DrillStringParams":
+        """Load a TOML file of group tables; missing keys take their defaults."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError([f"{path}: not valid TOML ({exc})"]) from None
+        return cls(_flatten(data))
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """Write all values as TOML (with unit and provenance comments); return the text."""
+        lines = ["# drill-string parameters (SI units); keys are the dotted schema paths", ""]
+        for group in SCHEMA:
+            lines.append(f"[{group.name}]  # {group.description}")
+            for f in group.fields:
+                lines.append(f"{f.name} = {_toml_value(self._values[f.path])}"
+                             f"  # {f.unit or '-'}; {f.provenance}")
+            lines.append("")
+        text = "\n".join(lines)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
+def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in data.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, path + "."))
+        else:
+            flat[path] = value
+    return flat
+
+
+def _cross_checks(v: Mapping[str, Any]) -> list[str]:
+    """Relations between fields (each message names the fields, values and units)."""
+    problems = []
+    for part in ("pipe", "collar"):
+        di, do = v[f"geometry.{part}_inner_diameter"], v[f"geometry.{part}_outer_diameter"]
+        if di >= do:
+            problems.append(f"geometry.{part}_inner_diameter = {di!r} m: must be below "
+                            f"geometry.{part}_outer_diameter = {do!r} m")
+        hole = v["geometry.borehole_diameter"]
+        if hole <= do:
+            problems.append(f"geometry.borehole_diameter = {hole!r} m: must exceed "
+                            f"geometry.{part}_outer_diameter = {do!r} m (no mud gap)")
+    friction_load = v["rock.contact_stress"] * v["bit.radius"] * v["bit.wear_flat_length"]
+    if v["operating.wob"] <= friction_load:
+        problems.append(f"operating.wob = {v['operating.wob']!r} N: must exceed the friction-only load "
+                        f"sigma*a*l = {friction_load:.6g} N (no cutting below it, Eq. 18)")
+    return problems

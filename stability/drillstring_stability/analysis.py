@@ -1,0 +1,96 @@
+"""Stability of steady drilling at one operating point or a batch of them.
+
+Couples the drill-string linearisation (:func:`drillstring.linear.linear_models`) with the
+generic semi-discretization (:mod:`.semidiscretization`), removing the trivial multiplier
+mu = 1 of the rigid-body shift (MODEL_NOTES pitfalls: x enters only through
+x(t) - x(t - tau), so lambda = 0 is always a root).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillstring import DrillStringParams
+from drillstring.linear import LinearModel, linear_model, linear_models
+
+from .semidiscretization import dominant_root_batch
+
+__all__ = ["linearize", "PointStability", "GridStability", "analyze_point", "analyze_points",
+           "DEFAULT_P"]
+
+DEFAULT_P = 20  # converged: see tests/test_stability_convergence.py and docs/stability.md
+
+
+def linearize(params: DrillStringParams) -> LinearModel:
+    """The linear DDE z' = A z + B y(t - tau) at ``params.operating`` (attributes A, B, tau)."""
+    return linear_model(params)
+
+
+@dataclass(frozen=True)
+class PointStability:
+    """Stability of one operating point.
+
+    ``spectral_radius`` is the largest |multiplier| of the semi-discretization map without
+    the trivial one; ``growth_rate`` (1/s) and ``frequency`` (rad/s) are the real and
+    imaginary parts of the dominant root lambda = log(mu)/h: a negative growth rate is
+    stable, and -1/growth_rate is the decay time of the least damped vibration.
+    """
+
+    omega: float
+    wob: float
+    spectral_radius: float
+    growth_rate: float
+    frequency: float
+    status: str
+    p: int
+
+    @property
+    def stable(self) -> bool:
+        return self.status == "ok" and self.spectral_radius < 1.0
+
+
+@dataclass(frozen=True)
+class GridStability:
+    """Arrays (k,) of the same quantities for k operating points."""
+
+    omega: np.ndarray
+    wob: np.ndarray
+    spectral_radius: np.ndarray
+    growth_rate: np.ndarray
+    frequency: np.ndarray
+    status: np.ndarray
+    p: int
+
+    @property
+    def stable(self) -> np.ndarray:
+        return (self.status == "ok") & (self.spectral_radius < 1.0)
+
+
+def analyze_points(params: DrillStringParams, omega, wob, p: int = DEFAULT_P,
+                   chunk_size: int = 512) -> GridStability:
+    """Stability at the operating points (omega[i], wob[i]) (rad/s, N)."""
+    omega = np.asarray(omega, dtype=float).reshape(-1)
+    wob = np.asarray(wob, dtype=float).reshape(-1)
+    lin = linear_models(params, omega, wob)
+    status = lin.status.astype(object)
+    ok = lin.ok
+    lam = np.full(len(omega), np.nan, dtype=complex)
+    mu = np.full(len(omega), np.nan, dtype=complex)
+    if ok.any():
+        lam_ok, mu_ok, invalid = dominant_root_batch(lin.A[ok], lin.B[ok], lin.tau[ok], p,
+                                                     shift_invariant=lin.shift_index,
+                                                     chunk_size=chunk_size, return_invalid=True)
+        lam[ok], mu[ok] = lam_ok, mu_ok
+        idx = np.nonzero(ok)[0][invalid]
+        status[idx] = "not finite"
+    return GridStability(omega=omega, wob=wob, spectral_radius=np.abs(mu), growth_rate=lam.real,
+                         frequency=np.abs(lam.imag), status=status.astype(str), p=p)
+
+
+def analyze_point(params: DrillStringParams, p: int = DEFAULT_P) -> PointStability:
+    """Stability of steady drilling at ``params.operating``."""
+    g = analyze_points(params, [params.operating.omega], [params.operating.wob], p)
+    return PointStability(omega=float(g.omega[0]), wob=float(g.wob[0]),
+                          spectral_radius=float(g.spectral_radius[0]), growth_rate=float(g.growth_rate[0]),
+                          frequency=float(g.frequency[0]), status=str(g.status[0]), p=p)

@@ -1,0 +1,76 @@
+"""The linear model (A, B) is the Jacobian of the nonlinear right-hand side at steady drilling.
+
+Finite differences of the compiled kernel (the FMU's physics) against the matrices that the
+stability module uses: A from perturbing the current state with a steady history, B from
+perturbing the stored history (a constant offset of y in the past).
+"""
+import numpy as np
+import pytest
+
+from drillstring import DrillStringParams
+from drillstring import kernel
+from drillstring.delay_buffer import buffer_allocate, buffer_push
+from drillstring.linear import linear_model
+from drillstring.simulator import Simulator
+
+
+def _rhs(sim, z, history_offset=None):
+    """dz/dt of the kernel at t = 0 for state z and a steady past shifted by history_offset (y)."""
+    lin_n = sim._n
+    basis, steady = sim.basis, sim.steady
+    omega, v0, h = steady.omega, steady.penetration_rate, sim.time_step
+    angle_shift = pos_shift = 0.0
+    if history_offset is not None:
+        nx = basis.n_axial
+        pos_shift = history_offset[0] + basis.eta_bit @ history_offset[1:1 + nx]
+        angle_shift = basis.psi_bit @ history_offset[1 + nx:lin_n]
+    times, values, meta = buffer_allocate(400)
+    for k in range(399, 0, -1):  # strictly before t = 0: the current state is the newest sample
+        t = -k * h
+        buffer_push(times, values, meta, t, omega * t + angle_shift, omega, v0 * t + pos_shift, v0)
+    dz = np.zeros_like(z)
+    info = np.zeros(len(kernel.INFO_FIELDS))
+    scratch = np.zeros(64)
+    status = kernel.rhs(0.0, z, 0.0, omega, steady.hook_load, sim.model, times, values, meta, dz, info,
+                        scratch)
+    assert status == 0
+    return dz
+
+
+@pytest.mark.parametrize("changes", [
+    {},
+    {"operating.omega": 35.0, "operating.wob": 60e3},
+    {"mud.on_rigid_body": True, "modes.n_axial": 2, "modes.n_torsional": 2},
+    {"mud.on_axial": False, "mud.n_f": 0.8},
+])
+def test_A_and_B_are_the_jacobian_of_the_nonlinear_rhs(changes):
+    params = DrillStringParams(**changes)
+    lin = linear_model(params)
+    sim = Simulator(params)
+    n2 = lin.A.shape[0]
+    n = n2 // 2
+    z0 = np.zeros(n2)
+    # scale of each coordinate for the difference step
+    scale = np.concatenate([np.full(n, 1e-6), np.full(n, 1e-5)])
+    jac_a = np.zeros_like(lin.A)
+    for j in range(n2):
+        dz = np.zeros(n2)
+        dz[j] = scale[j]
+        jac_a[:, j] = (_rhs(sim, z0 + dz) - _rhs(sim, z0 - dz)) / (2 * scale[j])
+    jac_b = np.zeros_like(lin.B)
+    for j in range(n):
+        off = np.zeros(n)
+        off[j] = scale[j]
+        jac_b[:, j] = (_rhs(sim, z0, off) - _rhs(sim, z0, -off)) / (2 * scale[j])
+    # compare column by column, relative to each column's size
+    for ref, fd, name in ((lin.A, jac_a, "A"), (lin.B, jac_b, "B")):
+        for j in range(ref.shape[1]):
+            tol = 1e-5 * max(np.abs(ref[:, j]).max(), 1e-9)
+            err = np.abs(fd[:, j] - ref[:, j]).max()
+            assert err <= tol, f"{name}[:, {lin.names[j]}]: max |FD - linear| = {err:.3e} > {tol:.3e}"
+
+
+def test_steady_state_is_an_equilibrium_of_the_nonlinear_model():
+    sim = Simulator(DrillStringParams())
+    dz = _rhs(sim, np.zeros(2 * sim._n))
+    assert np.abs(dz).max() < 1e-9

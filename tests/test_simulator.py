@@ -1,0 +1,140 @@
+"""Nonlinear simulator: steady drilling, step independence, convergence, state, bad input, memory."""
+import math
+
+import numpy as np
+import pytest
+
+from drillstring import DrillStringParams, ParameterError, steady_state
+from drillstring.simulator import MAX_BUFFER_GROWTH, SimulationError, Simulator, simulate
+
+STEADY = {"simulation.bit_speed_perturbation": 0.0}
+STICK_SLIP = {"operating.omega": 40.0, "operating.wob": 100e3, "simulation.bit_speed_perturbation": -1.0}
+
+
+def test_steady_drilling_is_exact():
+    params = DrillStringParams(**STEADY)
+    st = steady_state(params)
+    r = simulate(params, 5.0, output_interval=0.05)
+    np.testing.assert_allclose(r.bit_speed, params.operating.omega, rtol=1e-10)
+    np.testing.assert_allclose(r.wob, params.operating.wob, rtol=1e-10)
+    np.testing.assert_allclose(r.tob, st.bit_torque, rtol=1e-9)
+    np.testing.assert_allclose(r.delay, 2 * math.pi / (4 * params.operating.omega), rtol=1e-9)
+    np.testing.assert_allclose(r.depth_of_cut, st.depth_of_cut, rtol=1e-9)
+    np.testing.assert_allclose(r.bit_depth, st.penetration_rate * r.time, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(r.bit_velocity, st.penetration_rate, rtol=1e-9)
+    # torque at the top = bit torque + steady mud torque along the string
+    np.testing.assert_allclose(r.surface_torque, st.bit_torque + st.mud_torque, rtol=1e-9)
+    assert not r.stuck.any() and not r.off_bottom.any()
+
+
+def test_results_do_not_depend_on_the_communication_step():
+    params = DrillStringParams(**STICK_SLIP)
+    fine = simulate(params, 6.0, output_interval=0.001)
+    coarse = simulate(params, 6.0, output_interval=0.05)
+    assert fine.stuck.any(), "the run must go through stick phases"
+    for name in ("bit_speed", "wob", "tob", "depth_of_cut", "delay", "bit_depth"):
+        a, b = fine.outputs[name][::50], coarse.outputs[name]
+        scale = np.abs(a).max()
+        assert np.abs(a - b).max() <= 1e-8 * scale, name
+
+
+def test_odd_communication_steps_agree_within_integration_tolerance():
+    params = DrillStringParams(**STICK_SLIP)
+    ref = simulate(params, 3.0, output_interval=0.03)
+    odd = simulate(params, 3.0, output_interval=0.0075)   # 8 internal steps of 0.9375 ms
+    diff = np.abs(ref.bit_speed - odd.bit_speed[::4]).max()
+    assert diff < 1e-2 * params.operating.omega
+
+
+def _run(time_step, t_end=4.0, changes=STICK_SLIP):
+    params = DrillStringParams(**{**changes, "simulation.time_step": time_step})
+    return simulate(params, t_end, output_interval=0.01)
+
+
+def test_convergence_in_the_internal_step_smooth_regime():
+    changes = {"operating.omega": 40.0, "operating.wob": 100e3, "simulation.bit_speed_perturbation": -0.3}
+    ref = _run(0.25e-3, changes=changes)
+    errors = [np.abs(_run(h, changes=changes).bit_speed - ref.bit_speed).max() for h in (4e-3, 2e-3)]
+    assert not ref.stuck.any()
+    # RK4 is fourth order, but the initial kick is a velocity jump that the delay carries to
+    # t = tau, 2 tau, ... (derivative discontinuities of the DDE): second order overall
+    assert errors[0] / errors[1] > 3.0, errors
+    assert errors[1] < 1e-5 * 40.0   # 2 ms: 1e-5 of the surface speed
+
+
+def test_convergence_in_the_internal_step_through_stick_slip():
+    ref = _run(0.25e-3)
+    assert ref.stuck.any()
+    errors = [np.abs(_run(h).bit_speed - ref.bit_speed).max() for h in (2e-3, 1e-3, 0.5e-3)]
+    assert errors[0] > errors[1] > errors[2], errors
+    assert errors[1] < 0.05 * 40.0   # 1 ms: within 5 % of the surface speed through stick-slip
+
+
+def test_state_restore_redo_is_bitwise_identical():
+    sim = Simulator(DrillStringParams(**STICK_SLIP))
+    for _ in range(100):
+        sim.step(0.01)
+    saved = sim.get_state()
+    for _ in range(50):
+        sim.step(0.02)
+    first = sim.outputs()
+    sim.set_state(saved)
+    for _ in range(50):
+        sim.step(0.02)
+    assert sim.outputs() == first
+    with pytest.raises(ValueError, match="state"):
+        sim.set_state({"z": np.zeros(3)})
+
+
+def test_bad_inputs_are_refused_with_clear_errors():
+    sim = Simulator(DrillStringParams())
+    with pytest.raises(ValueError, match="omega_top = nan rad/s"):
+        sim.step(0.01, omega_top=float("nan"))
+    with pytest.raises(ValueError, match="hook_load = .* N"):
+        sim.step(0.01, hook_load=-1e7)
+    with pytest.raises(ValueError, match="dt = 0.0 s"):
+        sim.step(0.0)
+    with pytest.raises(ValueError, match="dt = -1"):
+        sim.step(-1.0)
+    assert sim.time == 0.0
+    with pytest.raises(ParameterError):
+        simulate(DrillStringParams().replace(**{"mud.n_f": 2.0}), 1.0)
+    with pytest.raises(ValueError, match="t_end"):
+        simulate(DrillStringParams(), -1.0)
+
+
+def test_surface_stop_sticks_the_bit_and_the_history_grows_then_fails_cleanly():
+    params = DrillStringParams(**{**STEADY, "simulation.max_delay": 0.5})
+    sim = Simulator(params)
+    start = len(sim.times)
+    sim.step(1.0)
+    for _ in range(20):   # the rotary table stops: the bit sticks, the delay grows
+        sim.step(0.5, omega_top=0.0)
+        if sim.outputs()["delay"] > 2.5:
+            break
+    assert sim.outputs()["stuck"]
+    assert sim.outputs()["delay"] > 2.0
+    assert start < len(sim.times) <= MAX_BUFFER_GROWTH * start
+    with pytest.raises(SimulationError, match="delay exceeds"):
+        for _ in range(40):
+            sim.step(0.5, omega_top=0.0)
+    with pytest.raises(SimulationError, match="failed earlier"):
+        sim.step(0.5)
+
+
+@pytest.mark.slow
+def test_long_run_through_stick_slip_and_bit_bounce_has_bounded_memory():
+    params = DrillStringParams(**{"operating.omega": 6.0, "operating.wob": 30e3,
+                                  "simulation.bit_speed_perturbation": -1.0})
+    sim = Simulator(params)
+    start = len(sim.times)
+    stuck = off = 0
+    for _ in range(6000):   # 300 s
+        sim.step(0.05)
+        out = sim.outputs()
+        stuck += out["stuck"]
+        off += out["off_bottom"]
+        assert all(np.isfinite(v) for v in out.values())
+    assert stuck > 0 and off > 0, (stuck, off)
+    assert len(sim.times) <= MAX_BUFFER_GROWTH * start
+    assert sim.time == pytest.approx(300.0)
