@@ -12,3 +12,10 @@ from .analysis import (linearize, analyze_point, analyze_points, PointStability,
 __all__ = ["semidiscretization_matrix", "spectral_radius", "multipliers", "dominant_root",
            "spectral_radius_batch", "dominant_root_batch", "step_matrices", "linearize",
            "analyze_point", "analyze_points", "PointStability", "GridStability", "DEFAULT_P"]
+
+# stability charts (no matplotlib import here: plotting lives in .plotting)
+from .chart import (StabilityChart, compute_chart, find_upper_boundary,  # noqa: E402
+                    find_low_speed_boundary, evaluate_points)
+
+__all__ += ["StabilityChart", "compute_chart", "find_upper_boundary", "find_low_speed_boundary",
+            "evaluate_points"]

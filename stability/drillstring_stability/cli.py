@@ -1,0 +1,256 @@
+"""Command line: ``python -m drillstring_stability {chart,report,demo,params} ...``.
+
+Examples::
+
+    python -m drillstring_stability params --out my.toml
+    python -m drillstring_stability chart --params my.toml --omega 5:60:100 --wob 10e3:80e3:100 \\
+        --p 20 --out chart_out
+    python -m drillstring_stability chart --omega 20:20:1 --wob 40e3:50e3:11 --out col20
+    python -m drillstring_stability report --study paper --out report_out
+    python -m drillstring_stability demo --out demo_out
+
+Ranges are ``start:stop:count`` (``count`` evenly spaced values including both ends; a
+count of 1 means the single value ``start``; a bare number is that single value); Omega in
+rad/s, W0 in N.  Bad input (a malformed or reversed range, a count of 0, NaN, an invalid or
+unknown parameter in the TOML) prints a message naming the option on stderr and exits
+with status 2, without a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "parse_range", "run_demo", "build_parser"]
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported as ``<prog>: error: <message>``, exit status 2."""
+
+
+def parse_range(text: str) -> np.ndarray:
+    """``"start:stop:count"`` -> ``numpy.linspace(start, stop, count)``; ``"x"`` -> ``[x]``.
+
+    Raises argparse.ArgumentTypeError (argparse names the option) for anything else.
+    """
+    s = str(text).strip()
+    parts = s.split(":")
+    if len(parts) not in (1, 3):
+        raise argparse.ArgumentTypeError(
+            f"invalid range {text!r}: expected start:stop:count (e.g. 5:60:40) or a single number")
+    try:
+        start = float(parts[0])
+        stop = float(parts[1]) if len(parts) == 3 else start
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid range {text!r}: start and stop must be numbers (start:stop:count)") from None
+    if len(parts) == 3:
+        try:
+            count_f = float(parts[2])
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"invalid range {text!r}: count {parts[2]!r} is not an integer") from None
+        if not math.isfinite(count_f) or not count_f.is_integer():
+            raise argparse.ArgumentTypeError(f"invalid range {text!r}: count {parts[2]!r} is not an integer")
+        count = int(count_f)
+    else:
+        count = 1
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise argparse.ArgumentTypeError(f"invalid range {text!r}: start and stop must be finite (no NaN/inf)")
+    if count < 1:
+        raise argparse.ArgumentTypeError(f"invalid range {text!r}: count must be >= 1 (got {count}): "
+                                         "the range is empty")
+    if count == 1:
+        return np.array([start])
+    if stop < start:
+        raise argparse.ArgumentTypeError(f"invalid range {text!r}: reversed (start {start:g} > stop "
+                                         f"{stop:g}); write it as {stop:g}:{start:g}:{count}")
+    if stop == start:
+        raise argparse.ArgumentTypeError(f"invalid range {text!r}: start = stop with count {count} "
+                                         "(empty interval); use count 1 for a single value")
+    return np.linspace(start, stop, count)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not math.isfinite(v) or not v.is_integer() or v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return int(v)
+
+
+def _setting(text: str) -> tuple[str, object]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected PATH=VALUE (e.g. mud.k_f=3.0), got {text!r}")
+    key, value = text.split("=", 1)
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        raise argparse.ArgumentTypeError(f"{text!r}: value {value!r} is not a TOML value "
+                                         "(a number, true or false)") from None
+    return key.strip(), parsed
+
+
+def _load_params(path: str | None, settings) -> "object":
+    from drillstring import DrillStringParams, ParameterError
+    params = None
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise UsageError(f"--params {path}: no such file")
+        try:
+            params = DrillStringParams.from_toml(p)
+        except ParameterError as exc:
+            raise UsageError(f"--params {path}: {exc}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UsageError(f"--params {path}: cannot read ({exc})") from None
+    params = params if params is not None else DrillStringParams()
+    if settings:
+        try:
+            params = params.replace(**dict(settings))
+        except ParameterError as exc:
+            raise UsageError(f"--set: {exc}") from None
+    return params
+
+
+def _wants_progress(args) -> bool:
+    return not args.no_progress and sys.stderr.isatty() or getattr(args, "progress", False)
+
+
+# --------------------------------------------------------------------------------------
+# subcommands
+# --------------------------------------------------------------------------------------
+def cmd_chart(args) -> int:
+    from .chart import compute_chart
+    params = _load_params(args.params, args.set)
+    try:
+        chart = compute_chart(params, args.omega, args.wob, p=args.p,
+                              progress=_wants_progress(args), label=args.label)
+    except ValueError as exc:
+        raise UsageError(f"--omega/--wob/--p: {exc}") from None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    chart.to_csv(out)
+    chart.to_json(out / "chart.json")
+    written = ["chart.csv", "boundary.csv", "chart.json"]
+    if not args.no_plot:
+        try:
+            from .plotting import plot_chart, save_figure
+            save_figure(plot_chart(chart), out / "chart.png")
+            written.append("chart.png")
+        except ImportError as exc:
+            print(f"warning: no chart.png (matplotlib missing: {exc})", file=sys.stderr)
+    print(chart.summary())
+    print(f"wrote {', '.join(written)} in {out.resolve()} ({chart.elapsed:.1f} s)")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import build_report
+    build_report(args.study, args.out, p=args.p, progress=_wants_progress(args), grid=args.grid)
+    return 0
+
+
+def run_demo(out: str | Path, progress: bool = True):
+    """The demo: the default-parameter stability report in ``out``.
+
+    Kept as its own function so further demo steps (e.g. an FMU time simulation at the
+    paper's points B and A) can be added here.
+    """
+    from .report import build_report
+    return build_report("default", out, progress=progress)
+
+
+def cmd_demo(args) -> int:
+    run_demo(args.out, progress=_wants_progress(args))
+    return 0
+
+
+def cmd_params(args) -> int:
+    params = _load_params(args.params, args.set)
+    if args.out in (None, "-"):
+        sys.stdout.write(params.to_toml())
+    else:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        params.to_toml(out)
+        print(f"wrote {out.resolve()}")
+    return 0
+
+
+# --------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    from .analysis import DEFAULT_P
+    ap = argparse.ArgumentParser(
+        prog="python -m drillstring_stability",
+        description="Stability charts of steady drilling (semi-discretization of the linearised "
+                    "drill-string model with Herschel-Bulkley mud).")
+    sub = ap.add_subparsers(dest="command", metavar="{chart,report,demo,params}")
+    sub.required = True
+
+    def common(sp, params=True):
+        if params:
+            sp.add_argument("--params", metavar="FILE.toml",
+                            help="parameter file (TOML; missing keys take the defaults)")
+            sp.add_argument("--set", action="append", type=_setting, metavar="PATH=VALUE",
+                            default=[], help="override one parameter, e.g. --set mud.k_f=3 "
+                                             "(repeatable)")
+        sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+        sp.add_argument("--progress", action="store_true", help="progress bar even when not a terminal")
+
+    c = sub.add_parser("chart", help="one stability chart: chart.csv, boundary.csv, chart.json, chart.png")
+    common(c)
+    c.add_argument("--omega", type=parse_range, default=parse_range("5:60:40"), metavar="START:STOP:COUNT",
+                   help="Omega grid in rad/s (default 5:60:40)")
+    c.add_argument("--wob", type=parse_range, default=parse_range("5e3:80e3:40"), metavar="START:STOP:COUNT",
+                   help="W0 grid in N (default 5e3:80e3:40)")
+    c.add_argument("--p", type=_positive_int, default=DEFAULT_P,
+                   help=f"semi-discretization steps per delay (default {DEFAULT_P})")
+    c.add_argument("--label", default=None, help="chart label (in the JSON and plot)")
+    c.add_argument("--no-plot", action="store_true", help="skip chart.png")
+    c.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    c.set_defaults(func=cmd_chart)
+
+    r = sub.add_parser("report", help="the paper's studies (or one default chart) as report.md/html")
+    common(r, params=False)
+    r.add_argument("--study", choices=["paper", "default"], default="paper")
+    r.add_argument("--out", required=True, metavar="DIR")
+    r.add_argument("--p", type=_positive_int, default=DEFAULT_P)
+    r.add_argument("--grid", type=_positive_int, default=None,
+                   help="points per axis of every chart (default: the studies' 40)")
+    r.set_defaults(func=cmd_report)
+
+    d = sub.add_parser("demo", help="the default report (used by `make demo`)")
+    common(d, params=False)
+    d.add_argument("--out", default="demo_out", metavar="DIR")
+    d.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("params", help="write the default parameters as TOML (a start for my.toml)")
+    common(p)
+    p.add_argument("--out", default=None, metavar="FILE", help="file to write (default: stdout)")
+    p.set_defaults(func=cmd_params)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)          # argparse: message naming the option, exit 2
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as exc:
+        ap.exit(EXIT_USAGE, f"{ap.prog} {args.command}: error: {exc}\n")
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
