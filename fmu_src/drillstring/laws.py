@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ._jit import njit
 
 __all__ = ["friction_coefficient", "friction_slope", "hb_stress", "hb_slope", "signed_power"]
@@ -69,3 +71,21 @@ def hb_slope(rate, tau_y, k_f, n_f, rate_reg):
             return 0.0
         return k_f * n_f * abs(rate) ** (n_f - 1.0)
     return (tau_y + k_f * rate_reg ** n_f) / rate_reg
+
+
+@njit
+def hb_stress_array(rates, tau_y, k_f, n_f, rate_reg):
+    """:func:`hb_stress` over an array of shear rates (the same law, compiled loop)."""
+    out = np.empty(rates.shape[0])
+    for i in range(rates.shape[0]):
+        out[i] = hb_stress(rates[i], tau_y, k_f, n_f, rate_reg)
+    return out
+
+
+@njit
+def hb_slope_array(rates, tau_y, k_f, n_f, rate_reg):
+    """:func:`hb_slope` over an array of shear rates."""
+    out = np.empty(rates.shape[0])
+    for i in range(rates.shape[0]):
+        out[i] = hb_slope(rates[i], tau_y, k_f, n_f, rate_reg)
+    return out

@@ -21,7 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .laws import friction_coefficient, hb_slope, hb_stress
+from .laws import friction_coefficient, hb_slope_array, hb_stress_array
 from .modes import BarModes, axial_modes, torsional_modes
 from .params import DrillStringParams
 
@@ -203,39 +203,37 @@ class SteadyState:
     int_psi_curvature: np.ndarray     # (Nt,) int rho J psi phi_s''
 
 
-def _per_section(basis: ModalBasis, values) -> np.ndarray:
-    """Broadcast (pipe, collar) values to the nodes."""
-    return np.where(basis.section == 0, values[0], values[1])
-
-
-def mud_axial_law(basis: ModalBasis, params: DrillStringParams, speed: float, slope: bool = False):
+def mud_axial_law(basis: ModalBasis, params: DrillStringParams, speed, slope: bool = False) -> np.ndarray:
     """Axial mud drag per unit length (N/m), or its speed slope (N.s/m2), per section.
 
     Eq. (9) per unit length with A_d -> wetted perimeter pi D_o (MODEL_NOTES erratum):
-    pi D_o tau_HB(v / Delta); the law of :func:`drillstring.laws.hb_stress`.
+    pi D_o tau_HB(v / Delta), the law of :func:`drillstring.laws.hb_stress`.  ``speed``
+    (k,) -> (k, 2) for (pipe, collar).
     """
     mud = params.mud
-    law = hb_slope if slope else hb_stress
-    out = []
-    for do, gap in zip(basis.outer_diameter, basis.gap):
+    law = hb_slope_array if slope else hb_stress_array
+    speed = np.ascontiguousarray(speed, dtype=float).reshape(-1)
+    out = np.empty((len(speed), 2))
+    for k, (do, gap) in enumerate(zip(basis.outer_diameter, basis.gap)):
         value = law(speed / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
-        out.append(math.pi * do * value / (gap if slope else 1.0))
-    return tuple(out)
+        out[:, k] = math.pi * do * value / (gap if slope else 1.0)
+    return out
 
 
-def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega: float, slope: bool = False):
+def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega, slope: bool = False) -> np.ndarray:
     """Torsional mud torque per unit length (N.m/m), or its slope in w (N.m.s/m), per section.
 
-    Eq. (10) per unit length: r_d pi D_o tau_HB(r_d w / Delta), r_d = D_o/2.
+    Eq. (10) per unit length: r_d pi D_o tau_HB(r_d w / Delta), r_d = D_o/2; (k,) -> (k, 2).
     """
     mud = params.mud
-    law = hb_slope if slope else hb_stress
-    out = []
-    for do, gap in zip(basis.outer_diameter, basis.gap):
+    law = hb_slope_array if slope else hb_stress_array
+    omega = np.ascontiguousarray(omega, dtype=float).reshape(-1)
+    out = np.empty((len(omega), 2))
+    for k, (do, gap) in enumerate(zip(basis.outer_diameter, basis.gap)):
         rd = 0.5 * do
         value = law(rd * omega / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
-        out.append(rd * math.pi * do * value * (rd / gap if slope else 1.0))
-    return tuple(out)
+        out[:, k] = rd * math.pi * do * value * (rd / gap if slope else 1.0)
+    return out
 
 
 def steady_state(params: DrillStringParams, basis: ModalBasis | None = None) -> SteadyState:
@@ -243,11 +241,6 @@ def steady_state(params: DrillStringParams, basis: ModalBasis | None = None) -> 
     batch = steady_states(params, [params.operating.omega], [params.operating.wob], basis)
     return SteadyState(**{name: (float(value[0]) if value.ndim == 1 else value[0])
                           for name, value in batch.__dict__.items()})
-
-
-def _section_law(law, args, speeds) -> np.ndarray:
-    """Evaluate a per-section law for every speed -> (k, 2)."""
-    return np.array([law(*args, float(s)) for s in speeds]).reshape(len(speeds), 2)
 
 
 def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | None = None) -> SteadyState:
@@ -277,11 +270,10 @@ def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | Non
     x, w, sec = basis.x_nodes, basis.w_nodes, basis.section
     none = np.zeros((k, 2))
     ax = (basis, params)
-    drag_s = _section_law(mud_axial_law, ax, v0) if mud.on_axial else none
-    torque_s = _section_law(mud_torsional_law, ax, omega) if mud.on_torsional else none
-    ax_slope_s = _section_law(lambda *s: mud_axial_law(*s, slope=True), ax, v0) if mud.on_axial else none
-    to_slope_s = (_section_law(lambda *s: mud_torsional_law(*s, slope=True), ax, omega)
-                  if mud.on_torsional else none)
+    drag_s = mud_axial_law(*ax, v0) if mud.on_axial else none
+    torque_s = mud_torsional_law(*ax, omega) if mud.on_torsional else none
+    ax_slope_s = mud_axial_law(*ax, v0, slope=True) if mud.on_axial else none
+    to_slope_s = mud_torsional_law(*ax, omega, slope=True) if mud.on_torsional else none
     nodes = lambda pair: np.where(sec == 0, pair[:, :1], pair[:, 1:])  # noqa: E731  (k, q)
     drag, torque = nodes(drag_s), nodes(torque_s)
     mud_force, mud_torque = drag @ w, torque @ w

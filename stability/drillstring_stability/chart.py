@@ -24,7 +24,7 @@ are never a crash.
 
 All stability numbers come from :func:`evaluate_points`, the single place where the chart
 calls the analysis (so a faster drop-in with the signature of
-:func:`drillstring_stability.analysis.analyze_points` can be swapped in there).
+:func:`drillstring_stability.fast.analyze_points_fast`).
 
 This module does not import matplotlib (see :mod:`.plotting`).
 """
@@ -62,10 +62,14 @@ BOUNDARY_RTOL = 1e-6
 def evaluate_points(params: DrillStringParams, omega, wob, p: int = DEFAULT_P) -> GridStability:
     """Stability at the points (omega[i], wob[i]): the only call into the analysis.
 
-    Uses :func:`drillstring_stability.analysis.analyze_points`; a faster drop-in with the
-    same signature and result (e.g. ``fast.analyze_points_fast``) can replace it here.
+    Uses :func:`drillstring_stability.fast.analyze_points_fast` (rank-one characteristic
+    function, all roots tracked along the grid; points failing its checks fall back to
+    the reference :func:`drillstring_stability.analysis.analyze_points`, the dense
+    compressed eigenvalue path, with which it agrees to ~1e-14: tests/test_fast_chart.py).
     """
-    return analysis.analyze_points(params, omega, wob, p)
+    from .fast import analyze_points_fast
+
+    return analyze_points_fast(params, omega, wob, p)
 
 
 # --------------------------------------------------------------------------------------

@@ -104,7 +104,6 @@ import numbers
 from typing import Optional, Tuple
 
 import numpy as np
-import scipy.linalg
 
 __all__ = [
     "validate_system",
@@ -371,6 +370,84 @@ def validate_batch(A, B, tau, p, shift_invariant=None):
 # ---------------------------------------------------------------------------
 # step matrices
 # ---------------------------------------------------------------------------
+#: Padé(13, 13) coefficients and the bound theta_13 (Higham 2005; Al-Mohy & Higham 2009).
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+           1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
+           33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+#: |c_27| = (13!)^2 / (26! 27!), leading coefficient of the Padé-13 backward error series.
+_C27 = 8.829961602018678e-36
+
+
+def _norm1(X: np.ndarray) -> np.ndarray:
+    return np.abs(X).sum(axis=1).max(axis=1)
+
+
+def _expm_stack(M: np.ndarray) -> np.ndarray:
+    """Stacked matrix exponential, numpy only (scaling and squaring, Padé degree 13).
+
+    The scaling follows Al-Mohy & Higham, SIAM J. Matrix Anal. Appl. 31(3), 970-989
+    (2009), Algorithm 3.1 for degree 13 with exact 1-norms instead of estimates:
+    ``s = ceil(log2(max(d_8, d_10) / theta_13))``, ``d_k = |M^k|_1^{1/k}`` (which avoids
+    the overscaling of ``|M|_1``-based scaling for badly scaled matrices such as the
+    drill-string ``A h``), plus the ``ell`` correction from ``| |2^-s M|^27 |_1``.  All
+    matrices are handled by stacked numpy calls, and only numpy's BLAS is used:
+    interleaving scipy's and numpy's multi-threaded OpenBLAS pools (numpy ``eigvals``
+    next to ``scipy.linalg.expm``) made the batch functions up to ~10 x slower on a
+    2-core machine.  Non-finite input gives NaN, overflow inf/NaN (no exception).
+    """
+    K, n, _ = M.shape
+    if K == 0:
+        return np.zeros_like(M)
+    with np.errstate(all="ignore"):
+        finite = np.isfinite(M).all(axis=(1, 2))
+        A = np.where(finite[:, None, None], M, 0.0)
+        A2 = A @ A
+        A4 = A2 @ A2
+        A6 = A4 @ A2
+        eta = np.maximum(_norm1(A4 @ A4) ** 0.125, _norm1(A4 @ A6) ** 0.1)
+        eta = np.where(np.isfinite(eta), eta, _norm1(A))
+        s = np.clip(np.ceil(np.log2(np.maximum(eta, 1e-300) / _THETA13)), 0, 2000)
+        # ell: extra squarings if rounding in the Padé evaluation could dominate
+        absA = np.abs(A) * np.ldexp(1.0, -s.astype(np.int64))[:, None, None]
+        v = np.ones((K, 1, n))
+        log2v = np.zeros(K)                 # e^T |X|^27 in the log domain (no overflow)
+        for _ in range(27):
+            v = v @ absA
+            vmax = v.max(axis=(1, 2))
+            vmax = np.where(vmax > 0, vmax, 1.0)
+            v /= vmax[:, None, None]
+            log2v += np.log2(vmax)
+        nA = _norm1(absA)
+        log2_alpha = np.log2(_C27) + log2v - np.log2(np.where(nA > 0, nA, 1.0))
+        ell = np.ceil((log2_alpha + 53.0) / 26.0)
+        ell = np.where(np.isfinite(ell) & (nA > 0), np.maximum(ell, 0.0), 0.0)
+        s = np.clip(s + ell, 0, 2000).astype(np.int64)
+        c = np.ldexp(1.0, -s)[:, None, None]
+        X, X2, X4, X6 = A * c, A2 * c ** 2, A4 * c ** 4, A6 * c ** 6
+        big = ~(np.isfinite(X6).all(axis=(1, 2)))            # powers overflowed: recompute
+        if big.any():
+            X[big] = A[big] * c[big]
+            X2[big] = X[big] @ X[big]
+            X4[big] = X2[big] @ X2[big]
+            X6[big] = X4[big] @ X2[big]
+        b = _PADE13
+        ident = np.eye(n)
+        U = X @ (X6 @ (b[13] * X6 + b[11] * X4 + b[9] * X2)
+                 + b[7] * X6 + b[5] * X4 + b[3] * X2 + b[1] * ident)
+        V = (X6 @ (b[12] * X6 + b[10] * X4 + b[8] * X2)
+             + b[6] * X6 + b[4] * X4 + b[2] * X2 + b[0] * ident)
+        E = np.linalg.solve(V - U, V + U)   # |X| small enough: V - U well conditioned
+        for j in range(int(s.max())):
+            idx = np.flatnonzero(s > j)
+            if idx.size == K:
+                E = E @ E
+            else:
+                E[idx] = E[idx] @ E[idx]
+    E[~finite] = np.nan
+    return E
+
+
 def _augmented_expm(A: np.ndarray, B: np.ndarray, h: np.ndarray):
     """Stacked ``expm([[A, B], [0, 0]] h)`` -> ``(P, R)``; A (c,n,n), B (c,n,r)."""
     c, n, _ = A.shape
@@ -379,8 +456,7 @@ def _augmented_expm(A: np.ndarray, B: np.ndarray, h: np.ndarray):
     hh = h[:, None, None]
     M[:, :n, :n] = A * hh
     M[:, :n, n:] = B * hh
-    with np.errstate(all="ignore"):
-        E = scipy.linalg.expm(M)
+    E = _expm_stack(M)
     return E[:, :n, :n], E[:, :n, n:]
 
 
@@ -428,7 +504,7 @@ def step_matrices(A, B, h):
 
 
 def step_matrices_batch(A, B, h):
-    """Stacked :func:`step_matrices` (one vectorised ``scipy.linalg.expm`` call).
+    """Stacked :func:`step_matrices` (one vectorised matrix exponential, :func:`_expm_stack`).
 
     Parameters
     ----------
@@ -488,15 +564,14 @@ def _compress_stack(B: np.ndarray, valid: np.ndarray, rtol: float = RANK_RTOL):
     if K == 0 or not valid.any():
         return np.zeros((K, n, 0)), np.zeros((K, m, 0))
     Bv = np.where(valid[:, None, None], B, 0.0)
-    s_only = np.linalg.svd(Bv, compute_uv=False)  # (K, min(n, m)), descending
-    smax = s_only[:, :1]
-    rank = np.count_nonzero((s_only > rtol * smax) & (smax > 0), axis=1)
+    U, s, Vt = np.linalg.svd(Bv, full_matrices=False)  # s (K, min(n, m)), descending
+    smax = s[:, :1]
+    rank = np.count_nonzero((s > rtol * smax) & (smax > 0), axis=1)
     k = int(rank[valid].max())
     if k == m:
         return B.copy(), np.broadcast_to(np.eye(m), (K, m, m)).copy()
     if k == 0:
         return np.zeros((K, n, 0)), np.zeros((K, m, 0))
-    U, s, Vt = np.linalg.svd(Bv, full_matrices=False)
     U_s = U[:, :, :k] * s[:, None, :k]
     V = np.swapaxes(Vt[:, :k, :], 1, 2)
     return U_s, V
@@ -551,13 +626,14 @@ def _deflate(G: np.ndarray, Vt: np.ndarray, n: int, p: int, j: int) -> np.ndarra
     return Gm[:, keep[:, None], keep[None, :]]
 
 
-def _maps(A, B, h, p, j, valid):
+def _maps(A, B, h, p, j, valid, factors=None):
     """Build stacked compressed (and optionally deflated) maps.
 
-    Returns ``(G, ok)`` where ``ok`` marks points whose map is finite.
+    ``factors = (U_s, V)`` of :func:`_compress_stack` may be passed (e.g. computed once
+    for a whole batch).  Returns ``(G, ok)`` where ``ok`` marks points whose map is finite.
     """
     c, n, _ = A.shape
-    U_s, V = _compress_stack(B, valid)
+    U_s, V = _compress_stack(B, valid) if factors is None else factors
     Vt = np.swapaxes(V, 1, 2)
     A0 = np.where(valid[:, None, None], A, 0.0)
     U0 = np.where(valid[:, None, None], U_s, 0.0)
@@ -774,7 +850,7 @@ def _batch_dominant(A, B, tau, p, shift_invariant, chunk_size, need_mu):
     if K == 0 or not valid.any():
         return rho, mu_dom, h, ~ok_all
     # common rank over the batch -> common map dimension
-    U_s, _ = _compress_stack(B, valid)
+    U_s, V = _compress_stack(B, valid)
     d = n + p * U_s.shape[2]
     step = int(max(1, min(chunk_size, _CHUNK_BYTES // (8 * d * d))))
     for s in range(0, K, step):
@@ -782,7 +858,7 @@ def _batch_dominant(A, B, tau, p, shift_invariant, chunk_size, need_mu):
         v = valid[sl]
         if not v.any():
             continue
-        G, ok = _maps(A[sl], B[sl], h[sl], p, j, v.copy())
+        G, ok = _maps(A[sl], B[sl], h[sl], p, j, v.copy(), (U_s[sl], V[sl]))
         mu, ok = _eigvals_stack(G, ok)
         with np.errstate(invalid="ignore"):
             rho[sl] = np.where(ok, np.abs(mu).max(axis=1) if mu.shape[1] else np.nan,
@@ -800,7 +876,7 @@ def spectral_radius_batch(A, B, tau, p, shift_invariant: Optional[int] = None, *
 
     The maps of a chunk of points are stacked into a ``(c, d, d)`` array and
     handed to one ``np.linalg.eigvals`` call (no Python loop per point); the
-    matrix exponentials use one stacked ``scipy.linalg.expm`` call.  The rank
+    matrix exponentials use one stacked call (:func:`_expm_stack`).  The rank
     used for the compression is the largest rank of ``B`` over the batch, so
     all maps have the same dimension.
 
