@@ -1,0 +1,285 @@
+#!/usr/bin/env python
+"""Build drillstring.fmu (FMI 2.0 co-simulation, pythonfmu 0.7) at the repository root.
+
+    python build/build_fmu.py                 # -> ./drillstring.fmu
+    python build/build_fmu.py --dest out.fmu  # elsewhere
+    python build/build_fmu.py --measure       # also time a first instantiation
+
+Steps:
+
+1. stage ``fmu_src/drillstring_fmu.py``, the ``drillstring`` package (without
+   ``__pycache__``) and ``build/fmu_requirements.txt`` (as ``requirements.txt``) in a
+   temporary directory;
+2. warm numba's cache: a subprocess whose ``sys.path`` starts with the staged copy
+   runs the slave through a short life cycle (initialization, steps, FMU state), so
+   every ``@njit(cache=True)`` kernel the FMU runs is compiled into the staged
+   ``drillstring/**/__pycache__``;
+3. write ``drillstring_fmu_build.json`` (the source files' mtimes and sizes, the cache
+   directories, the versions, the start values of the inputs) for the slave, which
+   reads it at import (see ``_prepare_bundled_numba_cache`` in the slave);
+4. build with ``pythonfmu.FmuBuilder`` (the slave's ``to_xml`` writes the units and the
+   model structure), then add the numba cache files to ``resources/`` (the builder
+   skips every ``__pycache__``);
+5. validate with ``fmpy.validation.validate_fmu``: any problem fails the build.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SLAVE = ROOT / "fmu_src" / "drillstring_fmu.py"
+PACKAGE = ROOT / "fmu_src" / "drillstring"
+REQUIREMENTS = Path(__file__).resolve().with_name("fmu_requirements.txt")
+DOC = ROOT / "docs" / "fmu.md"
+DEST = ROOT / "drillstring.fmu"
+BUILD_INFO_NAME = "drillstring_fmu_build.json"  # same name as in the slave
+CACHE_SUFFIXES = (".nbi", ".nbc")
+
+_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.nbi", "*.nbc", ".*")
+
+# Run in the staged directory (cwd), with only the staged copy on sys.path.
+_WARM_UP = r"""
+import json, os, sys, time
+t0 = time.perf_counter()
+import drillstring_fmu as m
+import drillstring
+stage = os.path.abspath(os.getcwd())
+assert os.path.abspath(drillstring.__file__).startswith(os.path.join(stage, "")), drillstring.__file__
+t_import = time.perf_counter() - t0
+s = m.DrillString(instance_name="warm-up", resources=stage)
+s.setup_experiment(0.0, None, None)
+s.enter_initialization_mode()
+s.exit_initialization_mode()
+t_init = time.perf_counter() - t0
+def errors():
+    return [x.msg for x in s.log_queue if int(x.status) >= 2]
+if s._sim is None or errors():
+    print(json.dumps({"errors": errors() or ["no simulator after initialization"]}))
+    sys.exit(1)
+h, t = 0.01, 0.0
+for i in range(50):
+    assert s.do_step(t, h), errors()
+    t = (i + 1) * h
+state = s._get_fmu_state()
+blob = s._fmu_state_to_bytes(state)
+s._set_fmu_state(s._fmu_state_from_bytes(blob))
+assert s.do_step(t, h), errors()
+vr_omega = next(vr for vr, meta in s._meta.items() if meta[2] == "omega_top")
+s.set_real([vr_omega], [s._nominal["omega_top"] * 1.01])
+assert s.do_step(t + h, h), errors()
+s.terminate()
+print(json.dumps({
+    "errors": errors(),
+    "default_inputs": dict(s._nominal),
+    "package": os.path.abspath(drillstring.__file__),
+    "jit": bool(getattr(__import__("drillstring._jit", fromlist=["x"]), "JIT_ENABLED", False)),
+    "seconds": {"import": t_import, "to_initialized": t_init, "total": time.perf_counter() - t0},
+}))
+"""
+
+# Load an FMU freshly extracted to a temporary directory and time its first use.
+_MEASURE = r"""
+import json, sys, time, tempfile
+t0 = time.perf_counter()
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+where = extract(fmu, unzipdir=tempfile.mkdtemp(prefix="fmu_measure_"))
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=where, modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="measure")
+t1 = time.perf_counter()
+s.instantiate()
+t2 = time.perf_counter()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+t3 = time.perf_counter()
+s.doStep(0.0, 0.01)
+t4 = time.perf_counter()
+n = 100
+for i in range(1, n + 1):
+    s.doStep(i * 0.01, 0.01)
+t5 = time.perf_counter()
+s.getReal([vr["bit_speed"]])
+s.terminate()
+s.freeInstance()
+print(json.dumps({"instantiate": t2 - t1, "exit_initialization": t3 - t2, "first_step": t4 - t3,
+                  "step_0.01s": (t5 - t4) / n, "first_use": t4 - t1}))
+"""
+
+
+def _clean_env(pythonpath: Path | None) -> dict:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR", "PYTHONHOME", "DRILLSTRING_NO_JIT",
+                        "NUMBA_DISABLE_JIT")}
+    if pythonpath is not None:
+        env["PYTHONPATH"] = str(pythonpath)
+    return env
+
+
+def stage_sources(stage: Path, package: Path, slave: Path) -> None:
+    shutil.copytree(package, stage / "drillstring", ignore=_IGNORE)
+    shutil.copy2(slave, stage / slave.name)
+    shutil.copy2(REQUIREMENTS, stage / "requirements.txt")
+
+
+def warm_numba_cache(stage: Path, timeout: float = 1800.0) -> dict:
+    """Run the staged slave once in a subprocess; returns its report."""
+    proc = subprocess.run([sys.executable, "-c", _WARM_UP], cwd=stage, env=_clean_env(stage),
+                          capture_output=True, text=True, timeout=timeout)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    report = json.loads(lines[-1]) if lines else {}
+    if proc.returncode != 0 or report.get("errors"):
+        sys.stderr.write(proc.stdout + proc.stderr)
+        raise SystemExit(f"warm-up run of the staged FMU failed (exit {proc.returncode}): "
+                         f"{report.get('errors')}")
+    return report
+
+
+def numba_cache_files(stage: Path) -> list[Path]:
+    """Files the warm-up left in the package's ``__pycache__`` dirs, bytecode excepted:
+    numba's ``.nbi``/``.nbc`` and any stamp kept beside them (``drillstring._jit`` keeps
+    a digest of all sources there and clears the cache when it is missing or differs)."""
+    return sorted(p for p in (stage / "drillstring").rglob("*")
+                  if p.is_file() and p.parent.name == "__pycache__"
+                  and p.suffix not in (".pyc", ".pyo") and ".tmp." not in p.name)
+
+
+def write_build_info(stage: Path, report: dict, cache_files: list[Path]) -> dict:
+    import numba
+    import numpy
+    import scipy
+
+    sources = {}
+    for p in sorted((stage / "drillstring").rglob("*.py")):
+        if "__pycache__" in p.parts:
+            continue
+        st = p.stat()
+        sources[p.relative_to(stage).as_posix()] = {"mtime_ns": st.st_mtime_ns, "size": st.st_size}
+    info = {
+        "built": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "python": platform.python_version(),
+        "platform": f"{sys.platform}-{platform.machine()}",
+        "versions": {"numba": numba.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__},
+        "default_inputs": report["default_inputs"],
+        "sources": sources,
+        "numba_cache_dirs": sorted({p.parent.relative_to(stage).as_posix() for p in cache_files}),
+        "numba_cache_files": sorted(p.relative_to(stage).as_posix() for p in cache_files),
+        "warm_up_seconds": report.get("seconds", {}),
+    }
+    (stage / BUILD_INFO_NAME).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+    return info
+
+
+def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_cache: bool = True,
+          keep: Path | None = None, quiet: bool = False) -> Path:
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    dest = Path(dest).resolve()
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="drillstring_fmu_") as tmp:
+        stage = Path(tmp) / "resources"
+        stage.mkdir()
+        stage_sources(stage, Path(package), Path(slave))
+
+        t0 = time.perf_counter()
+        report = warm_numba_cache(stage)
+        cache_files = numba_cache_files(stage) if ship_cache else []
+        if not ship_cache:
+            for p in numba_cache_files(stage):
+                p.unlink()
+        say(f"warm-up: {time.perf_counter() - t0:.1f} s (jit={report['jit']}), "
+            f"{len(cache_files)} numba cache files")
+        info = write_build_info(stage, report, cache_files)
+
+        # build in this process with the staged (warmed) package imported first, so that
+        # the builder's instantiation of the slave loads the staged copy and its cache
+        def forget_staged_modules():
+            for name in [m for m in sys.modules if m == "drillstring" or m.startswith("drillstring.")
+                         or m == "drillstring_fmu"]:
+                del sys.modules[name]
+
+        forget_staged_modules()
+        sys.path.insert(0, str(stage))
+        try:
+            import drillstring  # noqa: F401
+
+            from pythonfmu import FmuBuilder
+
+            doc_dir = None
+            if DOC.is_file():
+                doc_dir = Path(tmp) / "documentation"
+                doc_dir.mkdir()
+                shutil.copy2(DOC, doc_dir / DOC.name)
+            if dest.exists():
+                dest.unlink()
+            project = [stage / "drillstring", stage / "requirements.txt", stage / BUILD_INFO_NAME]
+            FmuBuilder.build_FMU(stage / slave.name, dest=dest, project_files=project,
+                                 documentation_folder=doc_dir)
+        finally:
+            while str(stage) in sys.path:
+                sys.path.remove(str(stage))
+            forget_staged_modules()
+        with zipfile.ZipFile(dest, "a", compression=zipfile.ZIP_DEFLATED) as zf:
+            names = set(zf.namelist())
+            for p in cache_files:
+                arc = "resources/" + p.relative_to(stage).as_posix()
+                if arc not in names:
+                    zf.write(p, arc)
+        if keep is not None:
+            shutil.copytree(stage, keep, dirs_exist_ok=True)
+
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(dest))
+    if problems:
+        raise SystemExit("fmpy validate found problems:\n  " + "\n  ".join(problems))
+    size = dest.stat().st_size / 1e6
+    say(f"validated (fmpy): no problems; numba {info['versions']['numba']}, python {info['python']}")
+    say(f"FMU written to {dest} ({size:.2f} MB)")
+    return dest
+
+
+def measure(fmu: Path) -> dict:
+    proc = subprocess.run([sys.executable, "-c", _MEASURE, str(Path(fmu).resolve())], cwd=tempfile.gettempdir(),
+                          env=_clean_env(None), capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise SystemExit(f"measurement failed:\n{proc.stdout}{proc.stderr}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dest", type=Path, default=DEST, help="FMU file to write (default: %(default)s)")
+    ap.add_argument("--src", type=Path, default=PACKAGE,
+                    help="drillstring package directory to bundle (default: %(default)s)")
+    ap.add_argument("--no-numba-cache", action="store_true",
+                    help="do not ship the warmed numba cache (first instantiation then compiles)")
+    ap.add_argument("--keep-stage", type=Path, default=None, help="copy the staged resources here")
+    ap.add_argument("--measure", action="store_true",
+                    help="time the first instantiation of the freshly built FMU in a new process")
+    ap.add_argument("-q", "--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    fmu = build(args.dest, args.src, SLAVE, ship_cache=not args.no_numba_cache, keep=args.keep_stage,
+                quiet=args.quiet)
+    if args.measure:
+        print("first use of a freshly extracted FMU (ms): "
+              + ", ".join(f"{k} {1e3 * v:.1f}" for k, v in measure(fmu).items()))
+    if args.quiet:
+        print(fmu)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,636 @@
+"""Tests of the built drillstring.fmu (FMI 2.0 co-simulation, pythonfmu 0.7).
+
+The FMU is built once per session into a temporary directory (or the repository's
+``drillstring.fmu`` is used when it is newer than every source it is built from; or the
+file named by ``DRILLSTRING_FMU``).  Everything that loads the FMU runs in a
+subprocess started in an empty directory without ``PYTHONPATH``: in a Python host a
+``drillstring`` imported before the FMU would shadow the bundled copy, and a crash of
+the host (pythonfmu turns Python exceptions into dangling references) must fail a test,
+not the session.  Each subprocess checks that the ``drillstring`` it ran is the copy
+inside the FMU's extracted resources.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sysconfig
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD_SCRIPT = ROOT / "build" / "build_fmu.py"
+ROOT_FMU = ROOT / "drillstring.fmu"
+BUILD_TIMEOUT = 1800
+RUN_TIMEOUT = 900
+
+
+def _sources() -> list[Path]:
+    files = [p for p in (ROOT / "fmu_src").rglob("*") if p.is_file() and "__pycache__" not in p.parts
+             and p.suffix in (".py", ".txt", ".toml", ".json")]
+    files += [BUILD_SCRIPT, ROOT / "build" / "fmu_requirements.txt", ROOT / "docs" / "fmu.md"]
+    return [p for p in files if p.exists()]
+
+
+def _clean_env(**extra) -> dict:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONPATH", "PYTHONHOME", "NUMBA_CACHE_DIR", "NUMBA_DEBUG_CACHE",
+                        "DRILLSTRING_NO_JIT", "NUMBA_DISABLE_JIT")}
+    env.update(extra)
+    return env
+
+
+@pytest.fixture(scope="session")
+def fmu_path(tmp_path_factory) -> Path:
+    given = os.environ.get("DRILLSTRING_FMU")
+    if given:
+        return Path(given).resolve()
+    newest_source = max(p.stat().st_mtime for p in _sources())
+    if ROOT_FMU.is_file() and ROOT_FMU.stat().st_mtime > newest_source:
+        return ROOT_FMU
+    dest = tmp_path_factory.mktemp("fmu_build") / "drillstring.fmu"
+    proc = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--dest", str(dest)], cwd=ROOT,
+                          env=_clean_env(), capture_output=True, text=True, timeout=BUILD_TIMEOUT)
+    assert proc.returncode == 0, f"FMU build failed:\n{proc.stdout}\n{proc.stderr}"
+    return dest
+
+
+# --- the subprocess harness -------------------------------------------------------------
+_PRELUDE = r'''
+import json, math, os, sys
+from ctypes import byref
+from pathlib import Path
+
+FMU, RESULT = sys.argv[1], sys.argv[2]
+assert "drillstring" not in sys.modules
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+assert "drillstring" not in sys.modules, "drillstring imported before the FMU"
+
+MD = read_model_description(FMU)
+VAR = {v.name: v for v in MD.modelVariables}
+VR = {v.name: v.valueReference for v in MD.modelVariables}
+OUT_REAL = [v.name for v in MD.modelVariables if v.causality == "output" and v.type == "Real"]
+OUT_BOOL = [v.name for v in MD.modelVariables if v.causality == "output" and v.type == "Boolean"]
+UNZIP = os.path.abspath(extract(FMU, unzipdir=os.path.abspath("unzipped")))
+RESOURCES = os.path.join(UNZIP, "resources")
+LOG = []
+
+
+def _logger(env, instance, status, category, message):
+    LOG.append((instance.decode(), int(status), (category or b"").decode(), message.decode()))
+
+
+CALLBACKS = fmi2CallbackFunctions()
+CALLBACKS.logger = fmi2CallbackLoggerTYPE(_logger)
+CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+addLoggerProxy(byref(CALLBACKS))
+
+
+def new_slave(name="a"):
+    s = FMU2Slave(guid=MD.guid, unzipDirectory=UNZIP, modelIdentifier=MD.coSimulation.modelIdentifier,
+                  instanceName=name)
+    s.instantiate(callbacks=CALLBACKS, loggingOn=True)
+    return s
+
+
+def set_values(s, values):
+    for name, value in values.items():
+        kind = VAR[name].type
+        if kind == "Real":
+            s.setReal([VR[name]], [float(value)])
+        elif kind == "Integer":
+            s.setInteger([VR[name]], [int(value)])
+        else:
+            s.setBoolean([VR[name]], [bool(value)])
+
+
+def status(call, *args):
+    try:
+        call(*args)
+        return 0
+    except FMICallException as exc:
+        return exc.status
+
+
+def init(s, values=None, start=0.0):
+    s.setupExperiment(startTime=start)
+    s.enterInitializationMode()
+    set_values(s, values or {})
+    return status(s.exitInitializationMode)
+
+
+def outputs(s):
+    reals = s.getReal([VR[n] for n in OUT_REAL])
+    bools = s.getBoolean([VR[n] for n in OUT_BOOL])
+    return {**{n: float(v).hex() for n, v in zip(OUT_REAL, reals)},
+            **{n: bool(v) for n, v in zip(OUT_BOOL, bools)}}
+
+
+def run(s, t, n, h=0.01):
+    """n steps of h from t; outputs after each (floats as hex: bitwise comparisons)."""
+    trace = []
+    for i in range(n):
+        s.doStep(t + i * h, h)
+        trace.append(outputs(s))
+    return trace
+
+
+def real(s, name):
+    return s.getReal([VR[name]])[0]
+
+
+def package_file():
+    mod = sys.modules.get("drillstring")
+    return os.path.abspath(mod.__file__) if mod is not None else None
+
+
+def messages(instance=None, min_status=0):
+    return [m for (i, st, c, m) in LOG if st >= min_status and (instance is None or i == instance)]
+
+
+def done(result):
+    result.setdefault("package_file", package_file())
+    result.setdefault("resources", RESOURCES)
+    Path(RESULT).write_text(json.dumps(result))
+'''
+
+
+def run_fmu(fmu: Path, tmp_path: Path, body: str, **env) -> dict:
+    """Run ``body`` after the prelude in a fresh Python in ``tmp_path``; returns its result."""
+    script = tmp_path / "fmu_script.py"
+    result = tmp_path / "result.json"
+    script.write_text(_PRELUDE + textwrap.dedent(body))
+    proc = subprocess.run([sys.executable, str(script), str(fmu), str(result)], cwd=tmp_path,
+                          env=_clean_env(**env), capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, (f"FMU subprocess failed (exit {proc.returncode}):\n"
+                                  f"{proc.stdout[-6000:]}\n{proc.stderr[-6000:]}")
+    data = json.loads(result.read_text())
+    data["_stdout"] = proc.stdout
+    assert data["package_file"] is not None, "drillstring was never imported"
+    assert data["package_file"].startswith(os.path.join(data["resources"], "")), (
+        f"drillstring came from {data['package_file']}, not from the FMU's resources")
+    return data
+
+
+# --- model description ------------------------------------------------------------------
+def _schema():
+    try:
+        from drillstring.params import FIELDS
+        from drillstring.signals import INPUTS, OUTPUTS
+    except ImportError:
+        sys.path.insert(0, str(ROOT / "fmu_src"))
+        from drillstring.params import FIELDS
+        from drillstring.signals import INPUTS, OUTPUTS
+    return FIELDS, INPUTS, OUTPUTS
+
+
+def test_fmpy_validate_has_no_problems(fmu_path):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmu_path)) == []
+
+
+def test_fmpy_validate_cli(fmu_path, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmu_path)], cwd=tmp_path,
+                          env=_clean_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_model_description_maps_the_schema(fmu_path):
+    from fmpy import read_model_description
+
+    fields, inputs, outputs = _schema()
+    md = read_model_description(str(fmu_path))
+    var = {v.name: v for v in md.modelVariables}
+    units = {u.name for u in md.unitDefinitions}
+    kinds = {float: "Real", int: "Integer", bool: "Boolean"}
+    for path, f in fields.items():
+        v = var[path]
+        assert (v.causality, v.variability, v.initial) == ("parameter", "fixed", "exact"), path
+        assert v.type == kinds[f.kind], path
+        start = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1", True)}[v.type]
+        assert start(v.start) == f.default, path
+        if v.type == "Real":
+            assert v.unit == (f.unit or "1") and v.unit in units, path
+    for s in inputs:
+        v = var[s.name]
+        assert (v.causality, v.variability, v.type, v.unit) == ("input", "continuous", "Real", s.unit)
+        assert float(v.start) == float(v.start) and abs(float(v.start)) < 1e12
+    for s in outputs:
+        v = var[s.name]
+        assert v.causality == "output" and v.initial == "calculated"
+        if s.kind is bool:
+            assert (v.type, v.variability) == ("Boolean", "discrete")
+        else:
+            assert (v.type, v.variability, v.unit) == ("Real", "continuous", s.unit)
+    assert {u.variable.name for u in md.outputs} == {s.name for s in outputs}
+    assert all(u.dependencies == [] for u in md.outputs), "outputs must not depend on inputs"
+    assert {u.variable.name for u in md.initialUnknowns} == {s.name for s in outputs}
+    for u in md.initialUnknowns:
+        assert {d.causality for d in u.dependencies} == {"parameter"}
+    base = {u.name: u.baseUnit for u in md.unitDefinitions}
+    assert (base["N"].kg, base["N"].m, base["N"].s) == (1, 1, -2)
+    assert (base["rad/s"].rad, base["rad/s"].s) == (1, -1)
+    assert base["Pa.s^n"] is None  # exponent depends on mud.n_f: no SI BaseUnit
+    ex = md.defaultExperiment
+    assert (float(ex.startTime), float(ex.stopTime), float(ex.stepSize)) == (0.0, 60.0, 0.01)
+    cs = md.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.needsExecutionTool
+
+
+def test_fmu_bundles_package_requirements_and_no_bytecode(fmu_path):
+    with zipfile.ZipFile(fmu_path) as zf:
+        names = zf.namelist()
+        req = zf.read("resources/requirements.txt").decode()
+    assert "resources/drillstring/__init__.py" in names
+    assert "resources/drillstring/simulator.py" in names
+    assert "resources/drillstring_fmu.py" in names
+    assert not [n for n in names if n.endswith((".pyc", ".pyo"))]
+    pkgs = {line.split(">")[0].split("=")[0].split("<")[0].strip().lower()
+            for line in req.splitlines() if line.strip() and not line.startswith("#")}
+    assert {"numpy", "scipy", "numba"} <= pkgs
+
+
+# --- life cycle ---------------------------------------------------------------------------
+_LIFECYCLE = r'''
+r = {}
+s = new_slave("a")
+r["before_init_input_start"] = real(s, "omega_top") == float(VAR["omega_top"].start)
+r["init"] = init(s)
+r["package_after_init"] = package_file()
+r["t0"] = outputs(s)
+r["t0_finite"] = all(math.isfinite(float.fromhex(v)) for k, v in r["t0"].items() if k in OUT_REAL)
+run(s, 0.0, 20)
+t1 = 0.2
+s.setReal([VR["omega_top"]], [float(VAR["omega_top"].start) * 1.05])
+state = s.getFMUstate()
+a = run(s, t1, 15)
+r["wrong_time"] = status(s.doStep, 0.0, 0.01)
+s.setFMUstate(state)
+b = run(s, t1, 15)
+blob = s.serializeFMUstate(state)
+r["blob_head"] = blob[:8].decode("latin-1")
+r["blob_len"] = len(blob)
+r["blob_again_same"] = s.serializeFMUstate(state) == blob
+s.freeFMUstate(state)
+state2 = s.deSerializeFMUstate(blob)
+s.setFMUstate(state2)
+c = run(s, t1, 15)
+s.freeFMUstate(state2)
+# the serialized state in a new instance that never initialized
+s2 = new_slave("fresh")
+st3 = s2.deSerializeFMUstate(blob)
+s2.setFMUstate(st3)
+s2.freeFMUstate(st3)
+d = run(s2, t1, 15)
+r["omega_top_restored"] = real(s2, "omega_top") == float(VAR["omega_top"].start) * 1.05
+s2.terminate()
+s2.freeInstance()
+r["redo_state"] = a == b
+r["redo_serialized"] = a == c
+r["redo_other_instance"] = a == d
+r["moved"] = a[-1] != r["t0"]
+r["errors"] = messages(min_status=3)
+r["pinned"] = sorted(sys.modules["drillstring_fmu"].__dict__.get("_PYSTATE_PINNED", ()))
+# reset: a fresh instance state
+s.terminate()
+s.reset()
+r["after_reset_param"] = real(s, "operating.omega") == float(VAR["operating.omega"].start)
+r["step_before_init"] = status(s.doStep, 0.0, 0.01)
+r["reinit"] = init(s)
+r["t0_after_reset"] = outputs(s) == r["t0"]
+r["after_reset_run"] = run(s, 0.0, 3)
+s.terminate()
+s.freeInstance()
+done(r)
+'''
+
+
+@pytest.fixture(scope="module")
+def lifecycle(fmu_path, tmp_path_factory):
+    return run_fmu(fmu_path, tmp_path_factory.mktemp("lifecycle"), _LIFECYCLE)
+
+
+def test_lifecycle_initializes_and_steps(lifecycle):
+    r = lifecycle
+    assert r["before_init_input_start"]
+    assert r["init"] == 0
+    assert r["t0_finite"]
+    assert r["moved"]
+    assert r["package_after_init"].startswith(os.path.join(r["resources"], ""))
+    assert r["errors"] == [], r["errors"]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pythonfmu's Linux library only")
+def test_pythonfmu_interpreter_state_is_pinned(lifecycle):
+    # the slave pins pythonfmu's PyState so that the library's exit path cannot release
+    # it twice (heap-use-after-free at process exit, see drillstring_fmu.py)
+    assert [os.path.basename(p) for p in lifecycle["pinned"]] == ["DrillString.so"]
+
+
+def test_fmu_state_redo_is_bitwise_identical(lifecycle):
+    r = lifecycle
+    assert r["redo_state"]
+    assert r["redo_serialized"]
+    assert r["redo_other_instance"]
+    assert r["omega_top_restored"]
+
+
+def test_serialized_state_is_data_only_and_deterministic(lifecycle):
+    r = lifecycle
+    assert r["blob_head"] == "DSFMUST1"  # JSON header + raw arrays, never a pickle
+    assert r["blob_again_same"]
+
+
+def test_step_not_at_the_fmu_time_is_refused(lifecycle):
+    assert lifecycle["wrong_time"] == 2  # fmi2Discard
+
+
+def test_reset_gives_a_fresh_instance(lifecycle):
+    r = lifecycle
+    assert r["after_reset_param"]
+    assert r["step_before_init"] == 2
+    assert r["reinit"] == 0
+    assert r["t0_after_reset"]
+    assert len(r["after_reset_run"]) == 3
+
+
+_TWO = r'''
+r = {}
+a, b = new_slave("a"), new_slave("b")
+r["init"] = [init(a, {"operating.omega": 17.0}), init(b)]
+ta, tb = [], []
+for i in range(25):
+    ta += run(a, i * 0.01, 1)
+    tb += run(b, i * 0.01, 1)
+c = new_slave("c")
+init(c)
+tc = run(c, 0.0, 25)
+r["b_equals_solo"] = tb == tc
+d = new_slave("d")  # another start time: the model is time-invariant
+init(d, start=3.0)
+td = run(d, 3.0, 25)
+r["shifted_close"] = max(abs(float.fromhex(x[k]) - float.fromhex(y[k])) / (1.0 + abs(float.fromhex(y[k])))
+                         for x, y in zip(td, tc) for k in OUT_REAL)
+r["shifted_bools"] = [{k: x[k] for k in OUT_BOOL} for x in td] == [{k: y[k] for k in OUT_BOOL} for y in tc]
+r["d_time_check"] = status(d.doStep, 0.25, 0.01)
+d.terminate()
+d.freeInstance()
+r["a_differs"] = ta != tb
+r["a_omega_top"] = real(a, "omega_top")
+for s in (a, b, c):
+    s.terminate()
+    s.freeInstance()
+r["errors"] = messages(min_status=3)
+done(r)
+'''
+
+
+def test_two_instances_in_one_process_are_independent(fmu_path, tmp_path):
+    r = run_fmu(fmu_path, tmp_path, _TWO)
+    assert r["init"] == [0, 0]
+    assert r["b_equals_solo"]
+    assert r["a_differs"]
+    assert r["a_omega_top"] == pytest.approx(17.0, rel=1e-12)  # unset input: operating point
+    assert r["shifted_close"] < 1e-9 and r["shifted_bools"]  # setupExperiment(startTime=3)
+    assert r["d_time_check"] == 2  # its clock starts at 3 s
+    assert r["errors"] == []
+
+
+_BAD_PARAM = r'''
+r = {}
+s = new_slave("bad")
+r["exit_init"] = init(s, {"mud.k_f": -1.0, "mud.n_f": 2.0})
+r["init_log"] = messages("bad", 3)
+n0 = len(messages("bad"))
+r["step"] = status(s.doStep, 0.0, 0.01)
+r["step_log"] = messages("bad")[n0:]
+r["outputs_nan"] = all(math.isnan(v) for v in s.getReal([VR[n] for n in OUT_REAL]))
+s.reset()
+r["reinit_after_reset"] = init(s)
+r["step_after_reset"] = status(s.doStep, 0.0, 0.01)
+s.terminate()
+s.freeInstance()
+done(r)
+'''
+
+
+def test_bad_parameter_is_reported_and_refuses_to_run(fmu_path, tmp_path):
+    r = run_fmu(fmu_path, tmp_path, _BAD_PARAM)
+    # pythonfmu 0.7 cannot return fmi2Error from fmi2ExitInitializationMode (it ignores the
+    # return value and maps exceptions to fmi2Fatal): the error is logged with status
+    # fmi2Error and the first doStep is discarded.  Never fmi2Fatal.
+    assert r["exit_init"] in (0, 3)
+    text = "\n".join(r["init_log"])
+    assert "mud.k_f" in text and "mud.n_f" in text, r["init_log"]  # every problem
+    assert r["step"] == 2
+    assert any("initialization failed" in m for m in r["step_log"]), r["step_log"]
+    assert r["outputs_nan"]
+    assert r["reinit_after_reset"] == 0 and r["step_after_reset"] == 0
+
+
+_REFUSED = r'''
+r = {}
+s = new_slave("x")
+init(s)
+ref = new_slave("ref")
+init(ref)
+good = run(ref, 0.0, 4)
+run(s, 0.0, 2)
+n0 = len(messages("x", 2))
+s.setReal([VR["omega_top"]], [float("nan")])
+r["nan_step"] = status(s.doStep, 0.02, 0.01)
+s.setReal([VR["omega_top"]], [float("inf")])
+r["inf_step"] = status(s.doStep, 0.02, 0.01)
+r["nan_log"] = messages("x", 2)[n0:]
+s.setReal([VR["omega_top"]], [float(VAR["omega_top"].start)])
+n1 = len(messages("x", 2))
+r["zero_step"] = status(s.doStep, 0.02, 0.0)
+r["negative_step"] = status(s.doStep, 0.02, -0.01)
+r["zero_log"] = messages("x", 2)[n1:]
+rest = run(s, 0.02, 2)
+r["continues_unchanged"] = rest == good[2:]
+# a fixed parameter set after initialization is refused (logged) and ignored
+n2 = len(messages("x", 3))
+s.setReal([VR["operating.omega"]], [5.0])
+r["param_after_init"] = real(s, "operating.omega")
+r["omega_default"] = float(VAR["operating.omega"].start)
+r["param_log"] = messages("x", 3)[n2:]
+# garbage bytes as a serialized state: no crash; the next step is refused
+st = s.deSerializeFMUstate(b"not a state at all")
+s.setFMUstate(st)
+s.freeFMUstate(st)
+r["garbage_step"] = status(s.doStep, 0.04, 0.01)
+for x in (s, ref):
+    x.terminate()
+    x.freeInstance()
+done(r)
+'''
+
+
+def test_non_finite_inputs_and_bad_step_sizes_are_refused(fmu_path, tmp_path):
+    r = run_fmu(fmu_path, tmp_path, _REFUSED)
+    assert r["nan_step"] == 2 and r["inf_step"] == 2
+    assert any("omega_top" in m and "finite" in m for m in r["nan_log"]), r["nan_log"]
+    assert r["zero_step"] == 2 and r["negative_step"] == 2
+    assert any("communicationStepSize" in m for m in r["zero_log"]), r["zero_log"]
+    assert r["continues_unchanged"], "a refused step must leave the state untouched"
+    assert r["param_after_init"] == r["omega_default"]
+    assert any("fixed parameter" in m for m in r["param_log"]), r["param_log"]
+    assert r["garbage_step"] == 2
+
+
+_FOLLOW = r'''
+r = {}
+start_hook = float(VAR["hook_load"].start)
+start_omega = float(VAR["omega_top"].start)
+s = new_slave("f")
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+set_values(s, {"operating.omega": 15.0, "operating.wob": 40.0e3})
+# a master that applies every start value: the declared start is not an override
+s.setReal([VR["hook_load"]], [start_hook])
+r["exit"] = status(s.exitInitializationMode)
+r["omega_top"] = real(s, "omega_top")
+r["hook_load"] = real(s, "hook_load")
+r["start_hook"] = start_hook
+r["start_omega"] = start_omega
+s.setReal([VR["omega_top"]], [17.5])
+r["omega_top_set"] = real(s, "omega_top")
+r["steps"] = status(s.doStep, 0.0, 0.01)
+s.terminate()
+s.freeInstance()
+done(r)
+'''
+
+
+def test_unset_inputs_follow_the_operating_point(fmu_path, tmp_path):
+    r = run_fmu(fmu_path, tmp_path, _FOLLOW)
+    assert r["exit"] == 0
+    assert r["omega_top"] == pytest.approx(15.0, rel=1e-12)
+    assert r["hook_load"] != r["start_hook"]  # implied by wob = 40 kN, not the default 44 kN
+    assert r["omega_top_set"] == 17.5
+    assert r["steps"] == 0
+
+
+_CACHE = r'''
+r = {}
+s = new_slave("c")
+r["init"] = init(s)
+run(s, 0.0, 5)
+s.terminate()
+s.freeInstance()
+info_path = os.path.join(RESOURCES, "drillstring_fmu_build.json")
+r["info"] = json.load(open(info_path)) if os.path.exists(info_path) else None
+import numba
+r["numba"] = numba.__version__
+done(r)
+'''
+
+
+def test_shipped_numba_cache_is_loaded_not_recompiled(fmu_path, tmp_path):
+    with zipfile.ZipFile(fmu_path) as zf:
+        shipped = [n for n in zf.namelist() if n.endswith(".nbi")]
+    if not shipped:
+        pytest.skip("FMU built without a numba cache (--no-numba-cache or JIT disabled)")
+    r = run_fmu(fmu_path, tmp_path, _CACHE, NUMBA_DEBUG_CACHE="1")
+    if r["info"]["versions"]["numba"] != r["numba"]:
+        pytest.skip("the cache was built with another numba version")
+    out = r["_stdout"]
+    loaded = [ln for ln in out.splitlines() if "data loaded from" in ln]
+    saved = [ln for ln in out.splitlines() if "data saved to" in ln]
+    assert loaded, out[-3000:]
+    assert all(r["resources"] in ln for ln in loaded)
+    assert saved == [], "compiled at run time despite the shipped cache:\n" + "\n".join(saved)
+
+
+def test_fmpy_simulate_cli_with_no_arguments(fmu_path, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_path)], cwd=tmp_path,
+                          env=_clean_env(), capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+
+
+# --- a non-Python host ---------------------------------------------------------------------
+_C_HOST = r"""
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment e, fmi2String name, fmi2Status s, fmi2String cat,
+                   fmi2String msg, ...) {
+    va_list ap; va_start(ap, msg); printf("log %d: ", s); vprintf(msg, ap); printf("\n"); va_end(ap);
+}
+#define GET(T, n) T *n = (T *)dlsym(h, #n); if (!n) { printf("missing %s\n", #n); return 2; }
+int main(int argc, char **argv) {  /* library resources-uri guid n-steps vr */
+    void *h = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!h) { printf("dlopen: %s\n", dlerror()); return 2; }
+    GET(fmi2InstantiateTYPE, fmi2Instantiate) GET(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
+    GET(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)
+    GET(fmi2ExitInitializationModeTYPE, fmi2ExitInitializationMode) GET(fmi2DoStepTYPE, fmi2DoStep)
+    GET(fmi2GetRealTYPE, fmi2GetReal) GET(fmi2TerminateTYPE, fmi2Terminate)
+    GET(fmi2FreeInstanceTYPE, fmi2FreeInstance)
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("c_host", fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2True);
+    if (!c) { printf("instantiate failed\n"); return 3; }
+    int st = fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    st |= fmi2EnterInitializationMode(c);
+    st |= fmi2ExitInitializationMode(c);
+    int n = atoi(argv[4]);
+    for (int i = 0; i < n; i++) st |= fmi2DoStep(c, i * 0.01, 0.01, fmi2True);
+    fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[5]);
+    double y = 0.0;
+    st |= fmi2GetReal(c, &vr, 1, &y);
+    printf("status %d value %.17g\n", st, y);
+    fmi2Terminate(c);
+    fmi2FreeInstance(c);
+    dlclose(h);
+    printf("freed\n");
+    fflush(stdout);
+    return 0;
+}
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux host only")
+def test_non_python_host_runs_and_exits_cleanly(fmu_path, tmp_path):
+    """A C master (LD_PRELOAD libpython, the venv's python3 first on PATH) runs the FMU
+    and exits 0: before the PyState pin this crashed at exit every time."""
+    import fmpy
+    from fmpy import extract, read_model_description
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    libpython = os.path.join(libdir or "", soname or "")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    if cc is None or not soname or not os.path.isfile(libpython) or not (headers / "fmi2Functions.h").is_file():
+        pytest.skip("needs a C compiler, a shared libpython and FMPy's FMI headers")
+    (tmp_path / "host.c").write_text(_C_HOST)
+    build = subprocess.run([cc, "-O1", f"-I{headers}", "-o", str(tmp_path / "host"), str(tmp_path / "host.c"),
+                            "-ldl"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    md = read_model_description(str(fmu_path))
+    where = Path(extract(str(fmu_path), unzipdir=str(tmp_path / "unzipped")))
+    lib = where / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    vr = {v.name: v.valueReference for v in md.modelVariables}["bit_speed"]
+    env = _clean_env(LD_PRELOAD=libpython,
+                     PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+    proc = subprocess.run([str(tmp_path / "host"), str(lib), (where / "resources").as_uri(), md.guid, "200",
+                           str(vr)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, f"exit {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("status")][-1]
+    assert line.split()[1] == "0" and float(line.split()[3]) == float(line.split()[3])
+    assert proc.stdout.rstrip().endswith("freed")
