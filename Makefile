@@ -18,12 +18,16 @@ fmu: $(STAMP)
 	$(PY) build/build_fmu.py
 
 demo: $(STAMP)
+	$(PY) build/build_fmu.py
 	$(PY) -m drillstring_stability demo --out demo_out
+	$(PY) examples/fmu_demo.py drillstring.fmu demo_out
+	@echo "demo: stability report demo_out/report.html, FMU run demo_out/fmu_simulation.png"
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
+	$(PY) build/build_fmu.py
 	$(PY) benchmarks/bench_chart.py
 	$(PY) benchmarks/bench_fmu.py
 

@@ -349,7 +349,8 @@ class DrillString(Fmi2Slave):
                    "mud, state-dependent bit-rock delay); inputs held over each step")
     author = "drillstring project"
     version = str(getattr(drillstring, "__version__", "0.1.0"))
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=60.0, step_size=0.01)
+    # 1000 communication steps of 0.05 s: FMPy keeps that step (it doubles it only above 1000)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=50.0, step_size=0.05)
 
     #: pythonfmu CoSimulation capability flags forced in the modelDescription
     capabilities = {

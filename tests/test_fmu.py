@@ -245,7 +245,7 @@ def test_model_description_maps_the_schema(fmu_path):
     assert (base["rad/s"].rad, base["rad/s"].s) == (1, -1)
     assert base["Pa.s^n"] is None  # exponent depends on mud.n_f: no SI BaseUnit
     ex = md.defaultExperiment
-    assert (float(ex.startTime), float(ex.stopTime), float(ex.stepSize)) == (0.0, 60.0, 0.01)
+    assert (float(ex.startTime), float(ex.stopTime), float(ex.stepSize)) == (0.0, 50.0, 0.05)
     cs = md.coSimulation
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.needsExecutionTool
 

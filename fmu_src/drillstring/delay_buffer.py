@@ -464,10 +464,10 @@ def buffer_find_delay(times, values, meta, t_now, angle_now, rate_now, position_
     tr = t_now
     pr = angle_now
     mr = rate_now
-    ur = position_now
-    vr = velocity_now
+    right = -1  # physical index of the segment's right node (-1: the virtual current sample)
+    if k >= 0:
+        p = _phys(meta, cap, k)  # one modulo; the walk below decrements with wrap-around
     while k >= 0:
-        p = _phys(meta, cap, k)
         tl = times[p]
         pl = values[p, 0]
         ml = values[p, 1]
@@ -481,6 +481,12 @@ def buffer_find_delay(times, values, meta, t_now, angle_now, rate_now, position_
             if x >= 0.0:
                 ul = values[p, 2]
                 vl = values[p, 3]
+                if right < 0:
+                    ur = position_now
+                    vr = velocity_now
+                else:
+                    ur = values[right, 2]
+                    vr = values[right, 3]
                 s = tl + x * h
                 if s > tr:  # rounding of tl + (tr - tl)
                     s = tr
@@ -492,9 +498,11 @@ def buffer_find_delay(times, values, meta, t_now, angle_now, rate_now, position_
         tr = tl
         pr = pl
         mr = ml
-        ur = values[p, 2]
-        vr = values[p, 3]
+        right = p
         k -= 1
+        p -= 1
+        if p < 0:
+            p += cap
     return 1
 
 

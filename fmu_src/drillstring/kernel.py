@@ -63,6 +63,7 @@ KernelModel = namedtuple("KernelModel", [
     "eta", "psi",     # (Nx, q), (Nt, q) mode shapes at nodes
     "w_nodes",        # (q,)
     "perimeter", "gap", "radius",  # (q,) wetted perimeter pi D_o, mud gap, r_d
+    "inv_gap", "rate_reg",         # (q,) 1/gap and the regularisation shear rate v_reg/gap
     "eta_bit", "psi_bit", "dpsi_top",
     "M1_inv", "C1", "C2", "K1", "K2",
     "M2_inv", "C3", "C4", "K4", "K5",
@@ -112,6 +113,7 @@ def pack_model(basis, steady, params) -> KernelModel:
     c = np.ascontiguousarray
     return KernelModel(
         s, c(basis.eta), c(basis.psi), c(basis.w_nodes), perimeter, gap, radius,
+        1.0 / gap, mud.regularisation_speed / gap,
         c(basis.eta_bit), c(basis.psi_bit), c(basis.dpsi_top),
         np.linalg.inv(basis.M1), c(basis.C1), c(basis.C2), c(basis.K1), c(basis.K2),
         M2_inv, c(basis.C3), c(basis.C4), c(basis.K4), c(basis.K5),
@@ -175,9 +177,8 @@ def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info,
             vq = ur_d
             for j in range(nx):
                 vq += m.eta[j, q] * z[n + 1 + j]
-            g = m.gap[q]
-            mud_rigid += m.w_nodes[q] * m.perimeter[q] * hb_stress(vq / g, sc[S_TAU_Y], sc[S_KF], sc[S_NF],
-                                                                 sc[S_VREG] / g)
+            mud_rigid += m.w_nodes[q] * m.perimeter[q] * hb_stress(vq * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF],
+                                                                 sc[S_NF], m.rate_reg[q])
     xdd = (sc[S_GRAVITY_FORCE] - hook_load - wob - mud_rigid) / sc[S_MASS]
     dz[0] = xd
     dz[n] = xdd
@@ -195,8 +196,8 @@ def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info,
             vq = ur_d
             for j in range(nx):
                 vq += m.eta[j, q] * z[n + 1 + j]
-            g = m.gap[q]
-            drag = m.perimeter[q] * hb_stress(vq / g, sc[S_TAU_Y], sc[S_KF], sc[S_NF], sc[S_VREG] / g)
+            drag = m.perimeter[q] * hb_stress(vq * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF],
+                                              m.rate_reg[q])
             dq = m.w_nodes[q] * (m.axial_mud_ref[q] - drag)
             for i in range(nx):
                 fr[i] += m.eta[i, q] * dq
@@ -219,10 +220,9 @@ def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info,
             wq = top_w
             for j in range(nt):
                 wq += m.psi[j, q] * z[n + 1 + nx + j]
-            g = m.gap[q]
             rd = m.radius[q]
-            torque = rd * m.perimeter[q] * hb_stress(rd * wq / g, sc[S_TAU_Y], sc[S_KF], sc[S_NF],
-                                                    sc[S_VREG] / g)
+            torque = rd * m.perimeter[q] * hb_stress(rd * wq * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF],
+                                                    sc[S_NF], m.rate_reg[q])
             dq = m.w_nodes[q] * (m.torsional_mud_ref[q] - torque)
             for i in range(nt):
                 fs[i] += m.psi[i, q] * dq
