@@ -332,6 +332,9 @@ def state_from_bytes(data: bytes) -> dict:
 _PARAM_KIND = {float: "real", int: "integer", bool: "boolean"}
 _INPUT_NAMES = tuple(s.name for s in INPUTS)
 _NOMINAL_ATTR = {"omega_top": "nominal_omega_top", "hook_load": "nominal_hook_load"}
+#: parameters that may change at communication points (-> Simulator.set_operating_point):
+#: they set the values the inputs hold when the master does not set them
+TUNABLE = {"operating.omega": "omega", "operating.wob": "wob"}
 _NAN = float("nan")
 
 
@@ -400,7 +403,8 @@ class DrillString(Fmi2Slave):
         if role == "parameter":
             getter = lambda n=name: self._values[n]  # noqa: E731
             setter = lambda v, n=name: self._values.__setitem__(n, v)  # noqa: E731
-            attrs = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            variability = Fmi2Variability.tunable if name in TUNABLE else Fmi2Variability.fixed
+            attrs = dict(causality=Fmi2Causality.parameter, variability=variability,
                          initial=Fmi2Initial.exact)
         elif role == "input":
             getter = lambda n=name: self._input_value(n)  # noqa: E731
@@ -466,6 +470,8 @@ class DrillString(Fmi2Slave):
         if role == "parameter":
             if self._phase in ("instantiated", "initialization"):
                 self._values[name] = value
+            elif name in TUNABLE and self._sim is not None:
+                self._tune(name, value)
             elif not _same(value, self._values[name]):
                 self._error(f"{name} is a fixed parameter: it cannot change after initialization "
                             f"(kept {self._values[name]!r}, ignored {value!r}); change the run through "
@@ -484,6 +490,18 @@ class DrillString(Fmi2Slave):
             self._input_set[name] = True
         else:
             self._error(f"{name} is an output: it cannot be set (value {value!r} ignored)")
+
+    def _tune(self, name: str, value: float) -> None:
+        """A tunable operating parameter set at a communication point: new implied inputs."""
+        point = {"omega": self._values["operating.omega"], "wob": self._values["operating.wob"]}
+        point[TUNABLE[name]] = value
+        try:
+            self._sim.set_operating_point(**point)
+        except ParameterError as exc:
+            self._error(f"{name} = {value!r} refused (kept {self._values[name]!r}): {exc}")
+            return
+        self._values[name] = value
+        self._nominal = {n: float(getattr(self._sim, _NOMINAL_ATTR[n])) for n in _INPUT_NAMES}
 
     def _set(self, kind, vrs, values):
         for vr, value in zip(vrs, values):

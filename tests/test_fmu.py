@@ -22,6 +22,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from drillstring import DrillStringParams
+from fmpy import read_model_description
 
 pytestmark = pytest.mark.fmu
 
@@ -218,7 +220,8 @@ def test_model_description_maps_the_schema(fmu_path):
     kinds = {float: "Real", int: "Integer", bool: "Boolean"}
     for path, f in fields.items():
         v = var[path]
-        assert (v.causality, v.variability, v.initial) == ("parameter", "fixed", "exact"), path
+        expect = "tunable" if path in ("operating.omega", "operating.wob") else "fixed"
+        assert (v.causality, v.variability, v.initial) == ("parameter", expect, "exact"), path
         assert v.type == kinds[f.kind], path
         start = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1", True)}[v.type]
         assert start(v.start) == f.default, path
@@ -464,9 +467,9 @@ rest = run(s, 0.02, 2)
 r["continues_unchanged"] = rest == good[2:]
 # a fixed parameter set after initialization is refused (logged) and ignored
 n2 = len(messages("x", 3))
-s.setReal([VR["operating.omega"]], [5.0])
-r["param_after_init"] = real(s, "operating.omega")
-r["omega_default"] = float(VAR["operating.omega"].start)
+s.setReal([VR["mud.k_f"]], [5.0])
+r["param_after_init"] = real(s, "mud.k_f")
+r["omega_default"] = float(VAR["mud.k_f"].start)
 r["param_log"] = messages("x", 3)[n2:]
 # garbage bytes as a serialized state: no crash; the next step is refused
 st = s.deSerializeFMUstate(b"not a state at all")
@@ -634,3 +637,40 @@ def test_non_python_host_runs_and_exits_cleanly(fmu_path, tmp_path):
     line = [ln for ln in proc.stdout.splitlines() if ln.startswith("status")][-1]
     assert line.split()[1] == "0" and float(line.split()[3]) == float(line.split()[3])
     assert proc.stdout.rstrip().endswith("freed")
+
+
+_TUNE = r'''
+r = {}
+s = new_slave("t")
+r["init"] = init(s, {"simulation.bit_speed_perturbation": 0.0})
+run(s, 0.0, 10)
+r["hook_before"] = real(s, "hook_load")
+s.setReal([VR["operating.omega"]], [21.0])        # tunable: the unset inputs follow
+s.setReal([VR["operating.wob"]], [42000.0])
+r["omega_top"] = real(s, "omega_top")
+r["hook_after"] = real(s, "hook_load")
+s.setReal([VR["operating.wob"]], [1000.0])        # invalid: refused, logged, kept
+r["wob_kept"] = real(s, "operating.wob")
+r["refused"] = [m for m in messages() if "operating.wob = 1000.0 refused" in m]
+s.setReal([VR["mud.k_f"]], [3.0])                 # fixed: ignored with a logged error
+r["kf_kept"] = real(s, "mud.k_f")
+trace = run(s, 0.1, 2000, 0.02)
+r["bit_speed_mean"] = sum(float.fromhex(o["bit_speed"]) for o in trace[-1000:]) / 1000
+s.terminate()
+s.freeInstance()
+done(r)
+'''
+
+
+def test_operating_parameters_are_tunable_and_move_the_run(fmu_path, tmp_path):
+    md = read_model_description(str(fmu_path))
+    variability = {v.name: v.variability for v in md.modelVariables}
+    assert variability["operating.omega"] == "tunable" and variability["operating.wob"] == "tunable"
+    assert variability["mud.k_f"] == "fixed"
+    r = run_fmu(fmu_path, tmp_path, _TUNE)
+    assert r["init"] == 0
+    assert r["omega_top"] == 21.0
+    assert r["hook_after"] > r["hook_before"]          # less weight on bit: more hook load
+    assert r["wob_kept"] == 42000.0 and r["refused"]
+    assert r["kf_kept"] == DrillStringParams().mud.k_f
+    assert r["bit_speed_mean"] == pytest.approx(21.0, rel=3e-3)

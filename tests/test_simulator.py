@@ -138,3 +138,23 @@ def test_long_run_through_stick_slip_and_bit_bounce_has_bounded_memory():
     assert stuck > 0 and off > 0, (stuck, off)
     assert len(sim.times) <= MAX_BUFFER_GROWTH * start
     assert sim.time == pytest.approx(300.0)
+
+
+def test_operating_point_change_mid_run_moves_the_implied_inputs():
+    params = DrillStringParams(**STEADY)
+    sim = Simulator(params)
+    sim.step(1.0)
+    assert sim.outputs()["bit_speed"] == pytest.approx(20.0, rel=1e-9)
+    sim.set_operating_point(omega=21.0, wob=42e3)
+    target = steady_state(params.replace(**{"operating.omega": 21.0, "operating.wob": 42e3}))
+    assert sim.nominal_omega_top == 21.0 and sim.nominal_hook_load == pytest.approx(target.hook_load)
+    outs = []
+    for _ in range(6000):   # 60 s: the string drifts to the new steady drilling (weakly damped
+        sim.step(0.01)      # torsional oscillation about it)
+        outs.append((sim.outputs()["bit_speed"], sim.outputs()["wob"], sim.outputs()["delay"]))
+    speed, wob, delay = np.mean(outs[-2400:], axis=0)   # mean over ~10 torsional periods
+    assert speed == pytest.approx(21.0, rel=2e-3)
+    assert wob == pytest.approx(42e3, rel=2e-3)
+    assert delay == pytest.approx(2 * math.pi / (4 * 21.0), rel=5e-3)   # mean of 1/speed: above
+    with pytest.raises(ParameterError, match="operating.wob"):
+        sim.set_operating_point(omega=25.0, wob=1000.0)

@@ -63,6 +63,7 @@ class Simulator:
         self._work = np.zeros((6, max(2 * self._n, 4 + nx + nt + 4)))
         self._info = np.zeros(len(kernel.INFO_FIELDS))
         self._failed = ""
+        self._nominal = np.array([self.steady.omega, self.steady.hook_load])
         self._reset_state()
 
     # --- construction of the initial state ---------------------------------------------
@@ -107,12 +108,29 @@ class Simulator:
     @property
     def nominal_omega_top(self) -> float:
         """Surface speed of the operating point, operating.omega (rad/s)."""
-        return self.steady.omega
+        return float(self._nominal[0])
 
     @property
     def nominal_hook_load(self) -> float:
         """Hook load implied by operating.wob: H0 = M g - W0 - steady mud drag (N)."""
-        return self.steady.hook_load
+        return float(self._nominal[1])
+
+    def set_operating_point(self, omega: float, wob: float) -> None:
+        """Change the nominal operating point during a run (the FMU's tunable parameters).
+
+        Only the values the inputs hold when they are not given change (surface speed
+        ``omega``, and the hook load implied by the weight on bit ``wob``); the modal
+        coordinates keep the initial steady state as their origin, so the state and the
+        physics are untouched and the string drifts to the new operating point.
+
+        Raises
+        ------
+        ParameterError
+            if the new operating point is invalid (e.g. wob below sigma a l).
+        """
+        target = self.params.replace(**{"operating.omega": omega, "operating.wob": wob})
+        st = steady_state(target, self.basis)
+        self._nominal[:] = (st.omega, st.hook_load)
 
     @property
     def longest_delay(self) -> float:
@@ -205,6 +223,7 @@ class Simulator:
             "buffer_times": self.times.copy(), "buffer_values": self.values.copy(),
             "buffer_meta": self.meta.copy(),
             "failed": np.array([1 if self._failed else 0], dtype=np.int64),
+            "nominal": self._nominal.copy(),
         }
 
     def set_state(self, state: dict) -> None:
@@ -232,6 +251,10 @@ class Simulator:
         self._omega_prev = np.array(state["omega_prev"], dtype=np.float64)
         self._info = np.array(state["info"], dtype=np.float64)
         self.times, self.values, self.meta = times, values, meta
+        if "nominal" in state:
+            nominal = np.array(state["nominal"], dtype=np.float64)
+            if nominal.shape == (2,) and np.all(np.isfinite(nominal)):
+                self._nominal = nominal
         self._failed = "restored after a failure" if int(np.asarray(state.get("failed", [0]))[0]) else ""
         if self._failed:
             self._failed = ""
