@@ -146,8 +146,7 @@ SCHEMA: tuple[Group, ...] = (
         F("c1", "s/rad", 1000.0, "Regularisation constant c1 of the atan factor",
           "assumed (MODEL_NOTES: c1 of order 1000 s/rad)", **POS),
         F("c2", "s/rad", 0.06, "Velocity-weakening constant c2",
-          "calibrated: with mud.k_f, W0 boundary at Omega = 20 rad/s near 44.6 kN (MODEL_NOTES)",
-          **NONNEG),
+          "assumed (MODEL_NOTES: a mild velocity weakening, c2 of order 0.06 s/rad)", **NONNEG),
         F("stick_band", "rad/s", 0.02,
           "Karnopp stick band: for |bit speed| below it the bit torque holds the bit, "
           "clipped to the static limit (nonlinear model only)",

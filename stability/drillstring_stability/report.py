@@ -391,10 +391,10 @@ def _calibration_section(doc: Doc):
           "damping, borehole diameter, the mud of Fig. 3). From the parameter schema's provenance "
           "strings (`drillstring.params.FIELDS[path].provenance`):")
     doc.table(["parameter", "default", "unit", "provenance"], calibration_rows())
-    doc.p("How: with n = 4 blades, c1 = 1000 s/rad and n_f = 0.5, tau_y = 5 Pa, the velocity "
-          "weakening c2 and the consistency index k_f set the W0 boundary at Omega = 20 rad/s "
-          "between the paper's points B (44.5 kN, stable) and A (44.7 kN, unstable) with 4 axial "
-          "+ 1 torsional modes; only n_f of about 0.5 or below makes the upper boundary fall with "
+    doc.p("How: with n = 4 blades, c1 = 1000 s/rad, c2 = 0.06 s/rad, n_f = 0.5 and tau_y = 5 Pa "
+          "(assumed), the consistency index k_f was found by root finding on the growth rate so "
+          "that the W0 boundary at Omega = 20 rad/s lies between the paper's points B (44.5 kN, "
+          "stable) and A (44.7 kN, unstable) with 4 axial + 1 torsional modes; only n_f of about 0.5 or below makes the upper boundary fall with "
           "Omega as in the paper's figures. The low-speed (vertical) boundary is an axial "
           "instability; the axial damping ratio (Rayleigh-fitted at the first two axial modes) "
           "was set to 0.08 to put it near the paper's 15-16 rad/s with 4 axial modes.")
