@@ -674,3 +674,30 @@ def test_operating_parameters_are_tunable_and_move_the_run(fmu_path, tmp_path):
     assert r["wob_kept"] == 42000.0 and r["refused"]
     assert r["kf_kept"] == DrillStringParams().mud.k_f
     assert r["bit_speed_mean"] == pytest.approx(21.0, rel=3e-3)
+
+
+_BLOWUP = r'''
+r = {}
+s = new_slave("b")
+r["init"] = init(s, {"simulation.time_step": 0.02, "modes.n_axial": 30})
+statuses = []
+for i in range(20):
+    statuses.append(status(s.doStep, 0.1 * i, 0.1))
+    if statuses[-1]:
+        break
+r["statuses"] = statuses
+r["log"] = messages("b", 2)
+r["outputs_finite"] = all(math.isfinite(float.fromhex(v)) for k, v in outputs(s).items()
+                          if isinstance(v, str))
+s.terminate()
+s.freeInstance()
+done(r)
+'''
+
+
+def test_a_blown_up_step_is_discarded_with_the_reason_logged(fmu_path, tmp_path):
+    r = run_fmu(fmu_path, tmp_path, _BLOWUP)
+    assert r["init"] == 0
+    assert r["statuses"][-1] == 2, r["statuses"]           # fmi2Discard
+    assert any("blew up" in m for m in r["log"]), r["log"]
+    assert r["outputs_finite"]                               # no NaN leaks to the host

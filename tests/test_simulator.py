@@ -158,3 +158,12 @@ def test_operating_point_change_mid_run_moves_the_implied_inputs():
     assert delay == pytest.approx(2 * math.pi / (4 * 21.0), rel=5e-3)   # mean of 1/speed: above
     with pytest.raises(ParameterError, match="operating.wob"):
         sim.set_operating_point(omega=25.0, wob=1000.0)
+
+
+def test_an_unstable_internal_step_is_reported_as_a_blow_up():
+    # 30 axial modes (highest ~ 60 Hz) with a 20 ms RK4 step: outside RK4's stability region
+    sim = Simulator(DrillStringParams(**{"simulation.time_step": 0.02, "modes.n_axial": 30}))
+    with pytest.raises(SimulationError, match="blew up"):
+        for _ in range(50):
+            sim.step(0.1)
+    assert math.isfinite(sim.time)
