@@ -133,7 +133,13 @@ def top_speed(omega_top):
 
 @njit
 def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info, scratch):
-    """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code."""
+    """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code.
+
+    One function on purpose: it is the hot loop (four calls per RK4 step), and splitting
+    it into helper functions (bit kinematics, bit force and torque, modal forces) measured
+    35 % slower with numba 0.68, inlined or not.  Its sections follow the equations:
+    bit kinematics, delay, bit force, rigid body, axial modes, torsional modes, bit torque.
+    """
     sc = m.scalars
     nx = m.eta.shape[0]
     nt = m.psi.shape[0]
