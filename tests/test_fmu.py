@@ -701,3 +701,15 @@ def test_a_blown_up_step_is_discarded_with_the_reason_logged(fmu_path, tmp_path)
     assert r["statuses"][-1] == 2, r["statuses"]           # fmi2Discard
     assert any("blew up" in m for m in r["log"]), r["log"]
     assert r["outputs_finite"]                               # no NaN leaks to the host
+
+
+def test_soft_torque_example_cures_stick_slip_through_the_fmu(fmu_path, tmp_path):
+    """examples/soft_torque_cosim.py: an FMPy master with a top-drive controller around the FMU."""
+    script = Path(__file__).resolve().parents[1] / "examples" / "soft_torque_cosim.py"
+    proc = subprocess.run([sys.executable, str(script), str(fmu_path)], cwd=tmp_path, env=_clean_env(),
+                          capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("soft-torque gain")]
+    assert len(lines) == 2, proc.stdout
+    assert "0.00 .." in lines[0] and "stuck  0.0 %" not in lines[0]      # stick-slip without control
+    assert "20.00 ..  20.00" in lines[1] and "stuck  0.0 %" in lines[1]  # smooth with it
