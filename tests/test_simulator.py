@@ -103,21 +103,34 @@ def test_bad_inputs_are_refused_with_clear_errors():
         simulate(DrillStringParams(), -1.0)
 
 
-def test_surface_stop_sticks_the_bit_and_the_history_grows_then_fails_cleanly():
-    params = DrillStringParams(**{**STEADY, "simulation.max_delay": 0.5})
+def test_a_long_surface_stop_sticks_the_bit_with_bounded_memory():
+    """A connection: the rotary table stops for 2 minutes, the bit sticks, the delay grows
+    with the stop, the thinned history (one sample per 50 ms while stuck) holds it."""
+    params = DrillStringParams(**STEADY)
+    sim = Simulator(params)
+    capacity = len(sim.times)
+    sim.step(1.0)
+    for _ in range(120):
+        sim.step(1.0, omega_top=0.0)
+    out = sim.outputs()
+    assert out["stuck"] and out["delay"] > 119.0
+    assert len(sim.times) == capacity   # 120 s of stick: 2400 samples, no growth needed
+    for _ in range(60):            # rotation resumes: drilling goes on, the delay is back to ~tau0
+        sim.step(1.0)
+    assert not sim.outputs()["stuck"] or sim.outputs()["delay"] < 5.0
+    assert 0.03 < sim.outputs()["delay"] < 2.0
+
+
+def test_a_stick_longer_than_the_growth_limit_fails_cleanly():
+    params = DrillStringParams(**{**STEADY, "simulation.max_delay": 0.1})
     sim = Simulator(params)
     start = len(sim.times)
     sim.step(1.0)
-    for _ in range(20):   # the rotary table stops: the bit sticks, the delay grows
-        sim.step(0.5, omega_top=0.0)
-        if sim.outputs()["delay"] > 2.5:
-            break
-    assert sim.outputs()["stuck"]
-    assert sim.outputs()["delay"] > 2.0
-    assert start < len(sim.times) <= MAX_BUFFER_GROWTH * start
     with pytest.raises(SimulationError, match="delay exceeds"):
-        for _ in range(40):
+        for _ in range(400):
             sim.step(0.5, omega_top=0.0)
+    assert MAX_BUFFER_GROWTH * start >= len(sim.times) > start
+    assert 20.0 < sim.outputs()["delay"] < 200.0   # 16 x 113 samples at 20 per second of stick
     with pytest.raises(SimulationError, match="failed earlier"):
         sim.step(0.5)
 

@@ -33,12 +33,16 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import njit
-from .delay_buffer import buffer_find_delay, buffer_push, buffer_push_would_drop
+from .delay_buffer import buffer_find_delay, buffer_push
 from .laws import friction_coefficient, hb_stress
 
 __all__ = ["KernelModel", "pack_model", "rhs", "advance", "INFO_FIELDS", "STATUS_TEXT"]
 
 STICK_RELAXATION = 0.02  # s, decay time of the residual bit speed inside the stick band
+# While the bit sticks the history is thinned to one sample per STICK_SAMPLE_INTERVAL: the
+# bit angle stands still, so a long stop (a connection) costs 20 samples per second, not
+# 1000, and the delay buffer holds stops of hours (its growth rule: simulator.py).
+STICK_SAMPLE_INTERVAL = 0.05  # s
 
 # scalar parameters in KernelModel.scalars
 (S_MASS, S_V0, S_OMEGA0, S_W0, S_T0, S_GRAVITY_FORCE, S_MUD_FORCE, S_BLADES, S_GAP_ANGLE,
@@ -309,6 +313,11 @@ def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, m
     for step in range(n_steps):
         t = t0 + step * dt
         th = theta[0]
+        # bit kinematics at t (info holds the right-hand side at the step's start)
+        prev_angle = info[I_BIT_ANGLE]
+        prev_speed = info[I_BIT_SPEED]
+        prev_pos = info[I_BIT_POS]
+        prev_vel = info[I_BIT_VEL]
         for i in range(size):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
         st = rhs(t + 0.5 * dt, tmp, th + 0.5 * dt * omega_top, omega_top, hook_load, m, times, values,
@@ -340,12 +349,23 @@ def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, m
         st = rhs(t_new, tmp, th_new, omega_top, hook_load, m, times, values, meta, k1, info, scratch)
         if st != 0:
             return st, step
+        # samples to store: the new point (thinned while the bit sticks) and, when a stick
+        # ends after thinned steps, the last stuck point too (the stick's end stays resolved)
+        cap = times.shape[0]
+        newest = times[(meta[0] - 1 + cap) % cap] if meta[1] > 0 else -1e300
+        push_now = not (info[I_STUCK] > 0.5 and t_new - newest < STICK_SAMPLE_INTERVAL - 0.5 * dt)
+        push_prev = push_now and meta[1] > 0 and newest < t - 0.5 * dt
+        n_push = (1 if push_now else 0) + (1 if push_prev else 0)
         # grow before a push would drop history the delay still needs (the step is redone)
-        if buffer_push_would_drop(times, meta, t_new - info[I_DELAY] - 4.0 * dt):
+        drops = meta[1] + n_push - cap
+        if drops > 0 and times[(meta[0] - meta[1] + drops + cap) % cap] > t_new - info[I_DELAY] - 4.0 * dt:
             return STATUS_GROW, step
         for i in range(size):
             z[i] = tmp[i]
         theta[0] = th_new
-        buffer_push(times, values, meta, t_new, info[I_BIT_ANGLE], info[I_BIT_SPEED], info[I_BIT_POS],
-                    info[I_BIT_VEL])
+        if push_prev:
+            buffer_push(times, values, meta, t, prev_angle, prev_speed, prev_pos, prev_vel)
+        if push_now:
+            buffer_push(times, values, meta, t_new, info[I_BIT_ANGLE], info[I_BIT_SPEED], info[I_BIT_POS],
+                        info[I_BIT_VEL])
     return STATUS_OK, n_steps

@@ -10,8 +10,12 @@ field continuous (its Galerkin projection), the top boundary condition's one oth
 besides :func:`drillstring.kernel.top_speed`.
 
 Delay history: a :mod:`drillstring.delay_buffer` ring sized for ``simulation.max_delay``
-and pre-filled with steady drilling; when a stick outlasts it the capacity doubles, up to
-16 times the initial one, beyond which the step fails with :class:`SimulationError`.
+(at one sample per internal step) and pre-filled with steady drilling.  While the bit
+sticks, samples are thinned to one per ``kernel.STICK_SAMPLE_INTERVAL`` (50 ms; the angle
+stands still), so the default ring holds a stop of about 18 minutes.  When the delay
+still needs history the ring would overwrite, its capacity doubles, up to 16 times the
+initial one (about 5 hours of stick at the defaults); beyond that the step fails with
+:class:`SimulationError` naming the longest delay held.
 """
 from __future__ import annotations
 
