@@ -383,6 +383,7 @@ class DrillString(Fmi2Slave):
         self._failure = None           # why the simulation cannot continue
         self._default_inputs = None    # start values of the inputs, if not recorded at build
         self._meta = {}                # vr -> (role, kind, name, unit)
+        self._echoed = set()           # error texts already written to stderr
         for group in SCHEMA:
             for f in group.fields:
                 self._register(f.path, "parameter", _PARAM_KIND[f.kind], f.unit, f.description)
@@ -424,9 +425,20 @@ class DrillString(Fmi2Slave):
     # --- logging -----------------------------------------------------------------------
     def _error(self, msg: str, status: Fmi2Status = Fmi2Status.error):
         self.log(msg, status)
+        # pythonfmu 0.7 drops every log message when the host instantiated without
+        # loggingOn (FMPy's default): errors also go to stderr, once per text, so that
+        # `fmpy simulate` shows why a run stopped (DRILLSTRING_FMU_STDERR=0 turns it off)
+        if status in (Fmi2Status.error, Fmi2Status.fatal) and msg not in self._echoed \
+                and os.environ.get("DRILLSTRING_FMU_STDERR", "1") != "0":
+            self._echoed.add(msg)
+            try:
+                sys.stderr.write(f"drillstring.fmu [{self.instance_name}] error: {msg}\n")
+                sys.stderr.flush()
+            except Exception:  # noqa: BLE001 - no stderr in some hosts
+                pass
 
     def _crash(self, where: str):
-        self.log(f"{where}: unexpected {traceback.format_exc()}", Fmi2Status.error)
+        self._error(f"{where}: unexpected {traceback.format_exc()}")
 
     # --- parameters, inputs ------------------------------------------------------------
     def _key(self) -> tuple:

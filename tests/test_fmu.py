@@ -565,6 +565,16 @@ def test_fmpy_simulate_cli_with_no_arguments(fmu_path, tmp_path):
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
 
 
+def test_bad_parameter_is_shown_on_stderr_when_the_host_logs_nothing(fmu_path, tmp_path):
+    """FMPy instantiates without loggingOn (pythonfmu then drops log messages): the error
+    still reaches the user, on stderr, naming the parameter, its value and the range."""
+    proc = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_path), "--start-values",
+                           "mud.n_f", "1.5", "--stop-time", "1"], cwd=tmp_path, env=_clean_env(),
+                          capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert "mud.n_f = 1.5: allowed is a finite number in [0, 1]" in proc.stderr, proc.stderr[-4000:]
+    assert proc.stderr.count("initialization failed") >= 1
+
+
 # --- a non-Python host ---------------------------------------------------------------------
 _C_HOST = r"""
 #include <dlfcn.h>
