@@ -9,7 +9,7 @@ import pytest
 
 from drillstring import DrillStringParams
 from drillstring import kernel
-from drillstring.delay_buffer import buffer_allocate, buffer_push
+from drillstring.delay_buffer import buffer_allocate, buffer_push, hint_allocate
 from drillstring.linear import linear_model
 from drillstring.simulator import Simulator
 
@@ -31,7 +31,8 @@ def _rhs(sim, z, history_offset=None):
     dz = np.zeros_like(z)
     info = np.zeros(len(kernel.INFO_FIELDS))
     scratch = np.zeros(64)
-    status = kernel.rhs(0.0, z, 0.0, omega, steady.hook_load, sim.model, times, values, meta, dz, info,
+    hint = hint_allocate(399)
+    status = kernel.rhs(0.0, z, 0.0, omega, steady.hook_load, sim.model, times, values, meta, hint, dz, info,
                         scratch)
     assert status == 0
     return dz

@@ -104,17 +104,17 @@ def test_bad_inputs_are_refused_with_clear_errors():
 
 
 def test_a_long_surface_stop_sticks_the_bit_with_bounded_memory():
-    """A connection: the rotary table stops for 2 minutes, the bit sticks, the delay grows
+    """A connection: the rotary table stops for 10 minutes, the bit sticks, the delay grows
     with the stop, the thinned history (one sample per 50 ms while stuck) holds it."""
     params = DrillStringParams(**STEADY)
     sim = Simulator(params)
     capacity = len(sim.times)
     sim.step(1.0)
-    for _ in range(120):
+    for _ in range(600):
         sim.step(1.0, omega_top=0.0)
     out = sim.outputs()
-    assert out["stuck"] and out["delay"] > 119.0
-    assert len(sim.times) == capacity   # 120 s of stick: 2400 samples, no growth needed
+    assert out["stuck"] and out["delay"] > 599.0
+    assert len(sim.times) <= 2 * capacity   # thinned while stuck: at most one doubling
     for _ in range(60):            # rotation resumes: drilling goes on, the delay is back to ~tau0
         sim.step(1.0)
     assert not sim.outputs()["stuck"] or sim.outputs()["delay"] < 5.0
@@ -126,11 +126,11 @@ def test_a_stick_longer_than_the_growth_limit_fails_cleanly():
     sim = Simulator(params)
     start = len(sim.times)
     sim.step(1.0)
-    with pytest.raises(SimulationError, match="delay exceeds"):
+    with pytest.raises(SimulationError, match=r"delay \(.* s\) exceeds what the history holds"):
         for _ in range(400):
             sim.step(0.5, omega_top=0.0)
     assert MAX_BUFFER_GROWTH * start >= len(sim.times) > start
-    assert 20.0 < sim.outputs()["delay"] < 200.0   # 16 x 113 samples at 20 per second of stick
+    assert 5.0 < sim.outputs()["delay"] < 200.0   # 16 x 117 samples, 1000 kept before the crossing
     with pytest.raises(SimulationError, match="failed earlier"):
         sim.step(0.5)
 

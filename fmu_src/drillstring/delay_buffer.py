@@ -104,6 +104,10 @@ import numpy as np
 from ._jit import njit
 
 __all__ = [
+    "HINT_SIZE",
+    "hint_allocate",
+    "buffer_push_counted",
+    "buffer_find_delay_hinted",
     "DelayBuffer",
     "DelayHistoryError",
     "MAX_GROWTH_FACTOR",
@@ -828,3 +832,131 @@ class DelayBuffer:
     def __repr__(self) -> str:
         return (f"DelayBuffer(capacity={self.capacity}, len={len(self)}, "
                 f"span={self.span:g} s)")
+
+
+# --------------------------------------------------------------------------------------
+# Search hint: the same answer as buffer_find_delay, without rescanning the whole delay
+# --------------------------------------------------------------------------------------
+HINT_SIZE = 5  # [valid, crossing_abs, min_hull_after, virtual_left_abs, pushes]
+
+
+@njit
+def hint_allocate(pushes):
+    """A search hint for a buffer that has received ``pushes`` samples so far (invalid)."""
+    hint = np.zeros(HINT_SIZE)
+    hint[4] = pushes
+    return hint
+
+
+@njit
+def buffer_push_counted(times, values, meta, hint, t, angle, angle_rate, position, velocity):
+    """:func:`buffer_push` that also counts the push in ``hint`` (absolute sample indices)."""
+    status = buffer_push(times, values, meta, t, angle, angle_rate, position, velocity)
+    if status == 0:
+        hint[4] += 1.0
+    return status
+
+
+@njit
+def buffer_find_delay_hinted(times, values, meta, hint, t_now, angle_now, rate_now, position_now,
+                             velocity_now, angle_gap, out):
+    """:func:`buffer_find_delay` with a search hint; bitwise the same result.
+
+    The hint remembers the segment of the last crossing (absolute sample index), the
+    lowest Bezier hull point of the stored segments after it, and where the scan started.
+    All of those segments lie above that hull bound, so a later query with a lower target
+    cannot cross there: after scanning the segments stored since, the search jumps to the
+    remembered segment.  While the bit sticks this turns a scan of the whole stick into a
+    few segments; otherwise the search falls back to the plain backward scan.  Samples
+    must be pushed with :func:`buffer_push_counted` so that ``hint[4]`` counts them.
+    """
+    out[0] = np.nan
+    out[1] = np.nan
+    out[2] = np.nan
+    out[3] = -1.0
+    if not (angle_gap > 0.0):
+        return 3
+    cap = times.shape[0]
+    count = meta[1]
+    k = count - 1
+    if count > 0:
+        t_new = times[_phys(meta, cap, count - 1)]
+        if not (t_now >= t_new):
+            return 2
+        if t_now == t_new:
+            k = count - 2
+    elif t_now != t_now:
+        return 2
+    total = int(hint[4])
+    first_abs = total - count
+    vleft_abs = first_abs + k
+    stop_k = -1
+    jump_k = -1
+    if hint[0] > 0.0 and hint[1] >= first_abs and hint[3] <= vleft_abs:
+        stop_k = int(hint[3]) - first_abs
+        jump_k = int(hint[1]) - first_abs
+    target = angle_now - angle_gap
+    tr = t_now
+    pr = angle_now
+    mr = rate_now
+    right = -1
+    min_stored = np.inf     # lowest hull point of the stored segments scanned and passed
+    if k >= 0:
+        p = _phys(meta, cap, k)
+    while k >= 0:
+        if k < stop_k:
+            stop_k = -1
+            if jump_k < k and target < min(hint[2], min_stored):
+                # segments jump_k+1 .. k lie above hint[2] > target: skip them
+                min_stored = min(min_stored, hint[2])
+                k = jump_k
+                p = _phys(meta, cap, k)
+                right = _phys(meta, cap, k + 1)
+                tr = times[right]
+                pr = values[right, 0]
+                mr = values[right, 1]
+        tl = times[p]
+        pl = values[p, 0]
+        ml = values[p, 1]
+        h = tr - tl
+        c0 = pl - target
+        c3 = pr - target
+        c1 = c0 + h * ml / 3.0
+        c2 = c3 - h * mr / 3.0
+        if c0 <= 0.0 or c1 <= 0.0 or c2 <= 0.0 or c3 <= 0.0:
+            x = _latest_root(c0, c1, c2, c3)
+            if x >= 0.0:
+                ul = values[p, 2]
+                vl = values[p, 3]
+                if right < 0:
+                    ur = position_now
+                    vr = velocity_now
+                else:
+                    ur = values[right, 2]
+                    vr = values[right, 3]
+                s = tl + x * h
+                if s > tr:  # rounding of tl + (tr - tl)
+                    s = tr
+                out[0] = t_now - s
+                out[1] = _hermite(ul, vl, ur, vr, h, x)
+                out[2] = _hermite(pl, ml, pr, mr, h, x)
+                out[3] = k
+                hint[0] = 1.0
+                hint[1] = first_abs + k
+                hint[2] = min_stored
+                hint[3] = vleft_abs
+                return 0
+        if right >= 0:
+            low = min(min(c0, c1), min(c2, c3)) + target
+            if low < min_stored:
+                min_stored = low
+        tr = tl
+        pr = pl
+        mr = ml
+        right = p
+        k -= 1
+        p -= 1
+        if p < 0:
+            p += cap
+    hint[0] = 0.0
+    return 1

@@ -33,7 +33,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import njit
-from .delay_buffer import buffer_find_delay, buffer_push
+from .delay_buffer import buffer_find_delay_hinted, buffer_push_counted
 from .laws import friction_coefficient, hb_stress
 
 __all__ = ["KernelModel", "pack_model", "rhs", "advance", "INFO_FIELDS", "STATUS_TEXT"]
@@ -43,6 +43,9 @@ STICK_RELAXATION = 0.02  # s, decay time of the residual bit speed inside the st
 # bit angle stands still, so a long stop (a connection) costs 20 samples per second, not
 # 1000, and the delay buffer holds stops of hours (its growth rule: simulator.py).
 STICK_SAMPLE_INTERVAL = 0.05  # s
+# History kept before the latest crossing (samples): a back-rotation moves the crossing
+# back; 1000 samples (1 s of drilling at 1 ms) cover any back-rotation of the bit.
+KEEP_BEFORE_CROSSING = 1000
 
 # scalar parameters in KernelModel.scalars
 (S_MASS, S_V0, S_OMEGA0, S_W0, S_T0, S_GRAVITY_FORCE, S_MUD_FORCE, S_BLADES, S_GAP_ANGLE,
@@ -136,7 +139,7 @@ def top_speed(omega_top):
 
 
 @njit
-def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info, scratch):
+def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, hint, dz, info, scratch):
     """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code.
 
     One function on purpose: it is the hot loop (four calls per RK4 step), and splitting
@@ -164,8 +167,8 @@ def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info,
         bit_pos += m.eta_bit[j] * z[1 + j]
         bit_vel += m.eta_bit[j] * z[n + 1 + j]
     # state-dependent delay: phi(L, t) - phi(L, t - tau) = 2 pi / n (Eq. 10)
-    status = buffer_find_delay(times, values, meta, t, bit_angle, bit_speed, bit_pos, bit_vel,
-                               sc[S_GAP_ANGLE], scratch)
+    status = buffer_find_delay_hinted(times, values, meta, hint, t, bit_angle, bit_speed, bit_pos,
+                                      bit_vel, sc[S_GAP_ANGLE], scratch)
     if status != 0:
         return STATUS_HISTORY
     tau = scratch[0]
@@ -289,7 +292,7 @@ def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, dz, info,
 
 
 @njit
-def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, meta, info, work):
+def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, meta, hint, info, work):
     """Advance ``z`` by ``n_steps`` classical RK4 steps of size ``dt`` from ``t0``.
 
     ``theta`` is a (1,) array holding the surface angle.  After each step the bit's angle,
@@ -307,7 +310,7 @@ def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, m
     scratch = work[5]
     limit = 1e12
     # k1 of each step is the right-hand side at its start (computed once: first-same-as-last)
-    st = rhs(t0, z, theta[0], omega_top, hook_load, m, times, values, meta, k1, info, scratch)
+    st = rhs(t0, z, theta[0], omega_top, hook_load, m, times, values, meta, hint, k1, info, scratch)
     if st != 0:
         return st, 0
     for step in range(n_steps):
@@ -321,19 +324,19 @@ def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, m
         for i in range(size):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
         st = rhs(t + 0.5 * dt, tmp, th + 0.5 * dt * omega_top, omega_top, hook_load, m, times, values,
-                 meta, k2, info, scratch)
+                 meta, hint, k2, info, scratch)
         if st != 0:
             return st, step
         for i in range(size):
             tmp[i] = z[i] + 0.5 * dt * k2[i]
         st = rhs(t + 0.5 * dt, tmp, th + 0.5 * dt * omega_top, omega_top, hook_load, m, times, values,
-                 meta, k3, info, scratch)
+                 meta, hint, k3, info, scratch)
         if st != 0:
             return st, step
         for i in range(size):
             tmp[i] = z[i] + dt * k3[i]
-        st = rhs(t + dt, tmp, th + dt * omega_top, omega_top, hook_load, m, times, values, meta, k4,
-                 info, scratch)
+        st = rhs(t + dt, tmp, th + dt * omega_top, omega_top, hook_load, m, times, values, meta, hint,
+                 k4, info, scratch)
         if st != 0:
             return st, step
         bad = False
@@ -346,7 +349,7 @@ def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, m
         t_new = t0 + (step + 1) * dt
         th_new = th + dt * omega_top
         # right-hand side at the new point: outputs, the next k1, and the sample to store
-        st = rhs(t_new, tmp, th_new, omega_top, hook_load, m, times, values, meta, k1, info, scratch)
+        st = rhs(t_new, tmp, th_new, omega_top, hook_load, m, times, values, meta, hint, k1, info, scratch)
         if st != 0:
             return st, step
         # samples to store: the new point (thinned while the bit sticks) and, when a stick
@@ -357,15 +360,16 @@ def advance(z, theta, t0, dt, n_steps, omega_top, hook_load, m, times, values, m
         push_prev = push_now and meta[1] > 0 and newest < t - 0.5 * dt
         n_push = (1 if push_now else 0) + (1 if push_prev else 0)
         # grow before a push would drop history the delay still needs (the step is redone)
+        # (scratch[3]: logical index of the crossing segment found at t_new)
         drops = meta[1] + n_push - cap
-        if drops > 0 and times[(meta[0] - meta[1] + drops + cap) % cap] > t_new - info[I_DELAY] - 4.0 * dt:
+        if drops > 0 and scratch[3] - drops < KEEP_BEFORE_CROSSING:
             return STATUS_GROW, step
         for i in range(size):
             z[i] = tmp[i]
         theta[0] = th_new
         if push_prev:
-            buffer_push(times, values, meta, t, prev_angle, prev_speed, prev_pos, prev_vel)
+            buffer_push_counted(times, values, meta, hint, t, prev_angle, prev_speed, prev_pos, prev_vel)
         if push_now:
-            buffer_push(times, values, meta, t_new, info[I_BIT_ANGLE], info[I_BIT_SPEED], info[I_BIT_POS],
-                        info[I_BIT_VEL])
+            buffer_push_counted(times, values, meta, hint, t_new, info[I_BIT_ANGLE], info[I_BIT_SPEED],
+                                info[I_BIT_POS], info[I_BIT_VEL])
     return STATUS_OK, n_steps

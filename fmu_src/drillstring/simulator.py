@@ -5,9 +5,10 @@ classical RK4.  A call to :meth:`Simulator.step` of length ``dt`` takes
 ``ceil(dt / h)`` equal internal steps (h = ``simulation.time_step``), so communication
 steps that are multiples of h reproduce the same internal grid: the trajectory does not
 depend on the communication step.  Inputs are held over a step (zero-order hold).  A jump
-of the surface speed is applied as an impulse that keeps the string's absolute velocity
-field continuous (its Galerkin projection), the top boundary condition's one other place
-besides :func:`drillstring.kernel.top_speed`.
+of the surface speed is applied as an impulse on the torsional modal speeds that keeps
+the bit's speed continuous (the step reaches the bit through the string; with few modes
+a projection of the whole velocity field would make the bit jump, even backwards), the top
+boundary condition's one other place besides :func:`drillstring.kernel.top_speed`.
 
 Delay history: a :mod:`drillstring.delay_buffer` ring sized for ``simulation.max_delay``
 (at one sample per internal step) and pre-filled with steady drilling.  While the bit
@@ -25,7 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernel
-from .delay_buffer import buffer_allocate, buffer_capacity, buffer_grow, buffer_push
+from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_grow, buffer_push_counted,
+                           hint_allocate)
 from .model import modal_basis, steady_state
 from .params import DrillStringParams, ParameterError
 from .signals import OUTPUTS
@@ -60,9 +62,11 @@ class Simulator:
         self._n = 1 + nx + nt
         self._nx, self._nt = nx, nt
         self.time_step = params.simulation.time_step
-        # impulse response of the modal speeds to a unit jump of the surface speed
-        rho_j = params.material.density * self.basis.node_values(self.basis.polar)
-        self._top_projection = self.model.M2_inv @ (self.basis.psi @ (rho_j * self.basis.w_nodes))
+        # response of the modal speeds to a unit jump of the surface speed: the bit's speed
+        # stays continuous (a step at the top reaches the bit through the string, not at
+        # once), with the least modal kinetic energy: M2^-1 psi(L) / (psi(L) M2^-1 psi(L))
+        m2_inv_psi = self.model.M2_inv @ self.basis.psi_bit
+        self._top_projection = m2_inv_psi / (self.basis.psi_bit @ m2_inv_psi)
         self._initial_capacity = int(buffer_capacity(params.simulation.max_delay, self.time_step))
         self._work = np.zeros((6, max(2 * self._n, 4 + nx + nt + 4)))
         self._info = np.zeros(len(kernel.INFO_FIELDS))
@@ -86,21 +90,22 @@ class Simulator:
         self._omega_prev = np.array([self.steady.omega])
         cap = self._initial_capacity
         self.times, self.values, self.meta = buffer_allocate(cap)
+        self.hint = hint_allocate(0)
         # steady drilling before t = 0: bit angle Omega t, bit position V0 t (Eqs. 27, 57)
         omega, v0 = self.steady.omega, self.steady.penetration_rate
         for k in range(cap - 1, 0, -1):
             t = -k * self.time_step
-            buffer_push(self.times, self.values, self.meta, t, omega * t, omega, v0 * t, v0)
+            buffer_push_counted(self.times, self.values, self.meta, self.hint, t, omega * t, omega, v0 * t, v0)
         # the t = 0 sample carries the initial disturbance
         self._evaluate(self.steady.omega, self.steady.hook_load)
-        buffer_push(self.times, self.values, self.meta, 0.0, self._info[kernel.I_BIT_ANGLE],
+        buffer_push_counted(self.times, self.values, self.meta, self.hint, 0.0, self._info[kernel.I_BIT_ANGLE],
                     self._info[kernel.I_BIT_SPEED], self._info[kernel.I_BIT_POS],
                     self._info[kernel.I_BIT_VEL])
 
     def _evaluate(self, omega_top: float, hook_load: float) -> None:
         dz = np.zeros_like(self.z)
         status = kernel.rhs(self._time[0], self.z, self.theta[0], omega_top, hook_load, self.model,
-                            self.times, self.values, self.meta, dz, self._info, self._work[5])
+                            self.times, self.values, self.meta, self.hint, dz, self._info, self._work[5])
         if status != 0:
             raise SimulationError(kernel.STATUS_TEXT[status])
 
@@ -175,7 +180,7 @@ class Simulator:
             raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
         jump = omega_top - self._omega_prev[0]
         if jump != 0.0:
-            # absolute speed field continuous through a jump of the surface speed
+            # the bit speed is continuous through a jump of the surface speed
             self.z[self._n + 1 + self._nx:] -= self._top_projection * jump
             self._omega_prev[0] = omega_top
         n_sub = max(1, math.ceil(dt / self.time_step - 1e-9))
@@ -185,13 +190,16 @@ class Simulator:
         while done_total < n_sub:
             status, done = kernel.advance(self.z, self.theta, t0 + done_total * h, h, n_sub - done_total,
                                           omega_top, hook_load, self.model, self.times, self.values,
-                                          self.meta, self._info, self._work)
+                                          self.meta, self.hint, self._info, self._work)
             done_total += done
             if status in (kernel.STATUS_GROW, kernel.STATUS_HISTORY):
                 if status == kernel.STATUS_HISTORY or \
                         len(self.times) >= MAX_BUFFER_GROWTH * self._initial_capacity:
                     self._fail(f"at t = {t0 + done_total * h:.6g} s: {kernel.STATUS_TEXT[status]}: the "
-                               f"delay exceeds {self.longest_delay:.6g} s (16 x simulation.max_delay)")
+                               f"delay ({self._info[kernel.I_DELAY]:.6g} s) exceeds what the history holds "
+                               f"({len(self.times)} samples, at most {MAX_BUFFER_GROWTH} x the "
+                               f"{self._initial_capacity} sized for simulation.max_delay = "
+                               f"{self.params.simulation.max_delay:g} s)")
                 self.times, self.values, self.meta = buffer_grow(self.times, self.values, self.meta,
                                                                  2 * len(self.times))
             elif status != kernel.STATUS_OK:
@@ -225,7 +233,7 @@ class Simulator:
             "z": self.z.copy(), "theta": self.theta.copy(), "time": self._time.copy(),
             "omega_prev": self._omega_prev.copy(), "info": self._info.copy(),
             "buffer_times": self.times.copy(), "buffer_values": self.values.copy(),
-            "buffer_meta": self.meta.copy(),
+            "buffer_meta": self.meta.copy(), "buffer_hint": self.hint.copy(),
             "failed": np.array([1 if self._failed else 0], dtype=np.int64),
             "nominal": self._nominal.copy(),
         }
@@ -255,6 +263,10 @@ class Simulator:
         self._omega_prev = np.array(state["omega_prev"], dtype=np.float64)
         self._info = np.array(state["info"], dtype=np.float64)
         self.times, self.values, self.meta = times, values, meta
+        hint = np.array(state.get("buffer_hint", ()), dtype=np.float64)
+        if hint.shape != (HINT_SIZE,) or not np.all(np.isfinite(hint[[0, 1, 3, 4]])):
+            hint = hint_allocate(int(meta[1]))   # no (valid) hint: the search rescans, same result
+        self.hint = hint
         if "nominal" in state:
             nominal = np.array(state["nominal"], dtype=np.float64)
             if nominal.shape == (2,) and np.all(np.isfinite(nominal)):
