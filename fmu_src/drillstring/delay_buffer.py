@@ -447,67 +447,9 @@ def buffer_find_delay(times, values, meta, t_now, angle_now, rate_now, position_
         stored history: the stick or delay outlasts the buffer); 2 ``t_now`` before the
         newest stored sample (or NaN); 3 ``angle_gap <= 0`` (or NaN).
     """
-    out[0] = np.nan
-    out[1] = np.nan
-    out[2] = np.nan
-    out[3] = -1.0
-    if not (angle_gap > 0.0):
-        return 3
-    cap = times.shape[0]
-    count = meta[1]
-    k = count - 1  # left node of the newest segment
-    if count > 0:
-        t_new = times[_phys(meta, cap, count - 1)]
-        if not (t_now >= t_new):
-            return 2
-        if t_now == t_new:
-            k = count - 2
-    elif t_now != t_now:
-        return 2
-    target = angle_now - angle_gap
-    tr = t_now
-    pr = angle_now
-    mr = rate_now
-    right = -1  # physical index of the segment's right node (-1: the virtual current sample)
-    if k >= 0:
-        p = _phys(meta, cap, k)  # one modulo; the walk below decrements with wrap-around
-    while k >= 0:
-        tl = times[p]
-        pl = values[p, 0]
-        ml = values[p, 1]
-        h = tr - tl
-        c0 = pl - target
-        c3 = pr - target
-        c1 = c0 + h * ml / 3.0
-        c2 = c3 - h * mr / 3.0
-        if c0 <= 0.0 or c1 <= 0.0 or c2 <= 0.0 or c3 <= 0.0:
-            x = _latest_root(c0, c1, c2, c3)
-            if x >= 0.0:
-                ul = values[p, 2]
-                vl = values[p, 3]
-                if right < 0:
-                    ur = position_now
-                    vr = velocity_now
-                else:
-                    ur = values[right, 2]
-                    vr = values[right, 3]
-                s = tl + x * h
-                if s > tr:  # rounding of tl + (tr - tl)
-                    s = tr
-                out[0] = t_now - s
-                out[1] = _hermite(ul, vl, ur, vr, h, x)
-                out[2] = _hermite(pl, ml, pr, mr, h, x)
-                out[3] = k
-                return 0
-        tr = tl
-        pr = pl
-        mr = ml
-        right = p
-        k -= 1
-        p -= 1
-        if p < 0:
-            p += cap
-    return 1
+    # the plain backward scan: the hinted search with an empty hint (no jump)
+    return buffer_find_delay_hinted(times, values, meta, np.zeros(HINT_SIZE), t_now, angle_now,
+                                    rate_now, position_now, velocity_now, angle_gap, out)
 
 
 @njit
