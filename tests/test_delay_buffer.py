@@ -558,3 +558,33 @@ def test_property_state_round_trip_bitwise(hist, gaps, cap_frac, other_cap, frac
     again = other.get_state()
     assert again["times"].tobytes() == state["times"].tobytes()
     assert again["values"].tobytes() == state["values"].tobytes()
+
+
+def test_against_a_plain_list_and_np_interp():
+    """A smooth, monotone bit trajectory kept in a plain list: the delay and the delayed
+    position from np.interp (linear, O(h^2)) agree with the Hermite buffer (O(h^4))."""
+    h, gap = 1e-3, 2 * np.pi / 4
+    angle = lambda t: 20.0 * t + 0.5 * np.sin(3.0 * t)      # noqa: E731
+    rate = lambda t: 20.0 + 1.5 * np.cos(3.0 * t)           # noqa: E731
+    pos = lambda t: 0.03 * t + 1e-3 * np.sin(5.0 * t)       # noqa: E731
+    vel = lambda t: 0.03 + 5e-3 * np.cos(5.0 * t)           # noqa: E731
+    buf = DelayBuffer(3000)
+    samples = []                                           # the plain list
+    queries = set(np.random.default_rng(3).integers(500, 2000, 25).tolist())
+    checked = 0
+    for k in range(2000):
+        t = k * h
+        samples.append((t, angle(t), pos(t)))
+        buf.push(t, angle(t), rate(t), pos(t), vel(t))
+        if k not in queries:
+            continue
+        ts, angles, positions = (np.array(c) for c in zip(*samples))
+        t_now = t + 0.4 * h                                # a stage time ahead of the newest sample
+        tau, delayed = buf.find_delay(t_now, angle(t_now), rate(t_now), pos(t_now), vel(t_now), gap)
+        s_naive = np.interp(angle(t_now) - gap, angles, ts)     # angle increases: invert it
+        assert abs((t_now - tau) - s_naive) < 1e-7
+        assert abs(delayed - np.interp(s_naive, ts, positions)) < 1e-8
+        # and against the exact trajectory (the buffer is the more accurate one)
+        assert abs(angle(t_now - tau) - (angle(t_now) - gap)) < 1e-9
+        checked += 1
+    assert checked == len(queries)
