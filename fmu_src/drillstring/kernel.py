@@ -35,6 +35,7 @@ import numpy as np
 from ._jit import njit
 from .delay_buffer import buffer_find_delay_hinted, buffer_push_counted
 from .laws import friction_coefficient, hb_stress
+from .model import bit_rock_constants
 
 __all__ = ["KernelModel", "pack_model", "rhs", "advance", "INFO_FIELDS", "STATUS_TEXT"]
 
@@ -50,9 +51,9 @@ KEEP_BEFORE_CROSSING = 1000
 # scalar parameters in KernelModel.scalars
 (S_MASS, S_V0, S_OMEGA0, S_W0, S_T0, S_GRAVITY_FORCE, S_MUD_FORCE, S_BLADES, S_GAP_ANGLE,
  S_CUT_FORCE, S_CUT_TORQUE, S_FRICTION_FORCE, S_FRICTION_TORQUE, S_MU_S, S_MU_K, S_C1, S_C2,
- S_STICK_BAND, S_TAU_Y, S_KF, S_NF, S_VREG, S_MUD_AXIAL, S_MUD_TORSIONAL, S_MUD_RIGID,
- S_SURFACE_TORQUE0, S_GJ_TOP, S_BIT_INERTIA_INV) = range(28)
-N_SCALARS = 28
+ S_STICK_BAND, S_TAU_Y, S_KF, S_NF, S_MUD_AXIAL, S_MUD_TORSIONAL, S_MUD_RIGID,
+ S_SURFACE_TORQUE0, S_GJ_TOP, S_BIT_INERTIA_INV) = range(27)
+N_SCALARS = 27
 
 # entries of the info vector filled by rhs()
 INFO_FIELDS = ("wob", "tob", "depth_of_cut", "delay", "stuck", "off_bottom", "bit_speed",
@@ -69,20 +70,20 @@ KernelModel = namedtuple("KernelModel", [
     "scalars",        # (N_SCALARS,)
     "eta", "psi",     # (Nx, q), (Nt, q) mode shapes at nodes
     "w_nodes",        # (q,)
-    "perimeter", "gap", "radius",  # (q,) wetted perimeter pi D_o, mud gap, r_d
+    "perimeter", "radius",         # (q,) wetted perimeter pi D_o, r_d
     "inv_gap", "rate_reg",         # (q,) 1/gap and the regularisation shear rate v_reg/gap
     "eta_bit", "psi_bit", "dpsi_top",
     "M1_inv", "C1", "C2", "K1", "K2",
     "M2_inv", "C3", "C4", "K4", "K5",
     "int_eta_inertia", "int_eta_curvature", "int_psi_inertia", "int_psi_curvature",
-    "axial_mud_ref", "torsional_mud_ref",  # (q,) steady mud force/torque per length
+    "axial_mud_ref", "torsional_mud_ref",  # (q,) steady mud force/torque per length (SteadyState)
 ])
 
 
 def pack_model(basis, steady, params) -> KernelModel:
     """Flatten a ModalBasis + SteadyState + params into the kernel's arrays."""
-    b, r, f, mud, mat = params.bit, params.rock, params.friction, params.mud, params.material
-    a = b.radius
+    b, f, mud, mat = params.bit, params.friction, params.mud, params.material
+    bit = bit_rock_constants(params)
     s = np.zeros(N_SCALARS)
     s[S_MASS] = basis.mass
     s[S_V0] = steady.penetration_rate
@@ -93,13 +94,13 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_MUD_FORCE] = steady.mud_force
     s[S_BLADES] = b.n_blades
     s[S_GAP_ANGLE] = 2.0 * math.pi / b.n_blades
-    s[S_CUT_FORCE] = a * r.intrinsic_specific_energy * b.inclination_number
-    s[S_CUT_TORQUE] = 0.5 * a ** 2 * r.intrinsic_specific_energy
-    s[S_FRICTION_FORCE] = r.contact_stress * a * b.wear_flat_length
-    s[S_FRICTION_TORQUE] = 0.5 * a ** 2 * r.contact_stress * b.geometry_coefficient * b.wear_flat_length
+    s[S_CUT_FORCE] = bit.cut_force
+    s[S_CUT_TORQUE] = bit.cut_torque
+    s[S_FRICTION_FORCE] = bit.friction_force
+    s[S_FRICTION_TORQUE] = bit.friction_torque
     s[S_MU_S], s[S_MU_K], s[S_C1], s[S_C2] = f.mu_static, f.mu_kinetic, f.c1, f.c2
     s[S_STICK_BAND] = f.stick_band
-    s[S_TAU_Y], s[S_KF], s[S_NF], s[S_VREG] = mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed
+    s[S_TAU_Y], s[S_KF], s[S_NF] = mud.tau_y, mud.k_f, mud.n_f
     s[S_MUD_AXIAL] = 1.0 if mud.on_axial else 0.0
     s[S_MUD_TORSIONAL] = 1.0 if mud.on_torsional else 0.0
     s[S_MUD_RIGID] = 1.0 if (mud.on_rigid_body and mud.on_axial) else 0.0
@@ -110,32 +111,27 @@ def pack_model(basis, steady, params) -> KernelModel:
     perimeter = math.pi * basis.node_values(basis.outer_diameter)
     radius = 0.5 * basis.node_values(basis.outer_diameter)
     gap = basis.node_values(basis.gap)
-    ax_ref = np.zeros_like(gap)
-    to_ref = np.zeros_like(gap)
-    for i in range(len(gap)):
-        ax_ref[i] = perimeter[i] * hb_stress(steady.penetration_rate / gap[i], mud.tau_y, mud.k_f,
-                                             mud.n_f, mud.regularisation_speed / gap[i])
-        to_ref[i] = radius[i] * perimeter[i] * hb_stress(radius[i] * steady.omega / gap[i], mud.tau_y,
-                                                         mud.k_f, mud.n_f, mud.regularisation_speed / gap[i])
     c = np.ascontiguousarray
     return KernelModel(
-        s, c(basis.eta), c(basis.psi), c(basis.w_nodes), perimeter, gap, radius,
+        s, c(basis.eta), c(basis.psi), c(basis.w_nodes), perimeter, radius,
         1.0 / gap, mud.regularisation_speed / gap,
         c(basis.eta_bit), c(basis.psi_bit), c(basis.dpsi_top),
         np.linalg.inv(basis.M1), c(basis.C1), c(basis.C2), c(basis.K1), c(basis.K2),
         M2_inv, c(basis.C3), c(basis.C4), c(basis.K4), c(basis.K5),
         c(steady.int_eta_inertia), c(steady.int_eta_curvature),
-        c(steady.int_psi_inertia), c(steady.int_psi_curvature), ax_ref, to_ref)
+        c(steady.int_psi_inertia), c(steady.int_psi_curvature),
+        c(steady.axial_drag), c(steady.torsional_drag))
 
 
 @njit
 def top_speed(omega_top):
     """The top boundary condition (Eq. 14: phi'(0, t) = omega_top, held over a step).
 
-    The one place a torque-driven top drive would replace; it returns the surface speed
-    and angular acceleration seen by the modal equations.
+    The one place a torque-driven top drive would replace (with the jump rule in
+    ``Simulator.step``): the surface speed seen by the modal equations.  Held constant
+    over a step, it adds no base-acceleration term.
     """
-    return omega_top, 0.0
+    return omega_top
 
 
 @njit
@@ -153,7 +149,7 @@ def rhs(t, z, theta_top, omega_top, hook_load, m, times, values, meta, hint, dz,
     n = 1 + nx + nt
     x = z[0]
     xd = z[n]
-    top_w, top_acc = top_speed(omega_top)
+    top_w = top_speed(omega_top)
     # bit kinematics: angle theta_top + psi(L).s, position V0 t + x + eta(L).r (Eqs. 9, 27)
     bit_angle = theta_top
     bit_speed = top_w

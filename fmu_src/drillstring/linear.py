@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .laws import friction_slope
-from .model import ModalBasis, SteadyState, modal_basis, steady_state, steady_states
+from .model import ModalBasis, SteadyState, bit_rock_constants, modal_basis, steady_states
 from .params import DrillStringParams
 
 __all__ = ["LinearModel", "LinearBatch", "linear_model", "linear_models", "state_names"]
@@ -120,11 +120,11 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
     nx, nt = basis.n_axial, basis.n_torsional
     n, k = 1 + nx + nt, len(steady.omega)
     ix, ir, is_ = 0, slice(1, 1 + nx), slice(1 + nx, n)
-    b, r, f, mud = params.bit, params.rock, params.friction, params.mud
-    a, omega, v0 = b.radius, steady.omega, steady.penetration_rate
-    cut_force = a * r.intrinsic_specific_energy * b.inclination_number      # dW/dd
-    cut_torque = 0.5 * a ** 2 * r.intrinsic_specific_energy                  # dT/dd
-    friction_torque = 0.5 * a ** 2 * r.contact_stress * b.geometry_coefficient * b.wear_flat_length
+    b, f, mud = params.bit, params.friction, params.mud
+    omega, v0 = steady.omega, steady.penetration_rate
+    bit = bit_rock_constants(params)
+    cut_force, cut_torque = bit.cut_force, bit.cut_torque       # dW/dd, dT/dd
+    friction_torque = bit.friction_torque
     mu_slope = np.array([friction_slope(w, f.mu_static, f.mu_kinetic, f.c1, f.c2) for w in omega])
 
     # depth of cut, Eq. (59) with Eq. (34): c = [1, eta(L), -(V0/Omega) psi(L)]
@@ -174,5 +174,5 @@ def linear_model(params: DrillStringParams) -> LinearModel:
     """A, B and tau0 of the linearised model at ``params.operating``."""
     batch = linear_models(params, [params.operating.omega], [params.operating.wob])
     return LinearModel(A=batch.A[0], B=batch.B[0], tau=float(batch.tau[0]),
-                       depth_vector=batch.depth_vector[0], steady=steady_state(params, batch.basis),
+                       depth_vector=batch.depth_vector[0], steady=batch.steady.point(0),
                        basis=batch.basis, params=params, status=str(batch.status[0]))

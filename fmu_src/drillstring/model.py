@@ -25,11 +25,8 @@ from .laws import friction_coefficient, hb_slope_array, hb_stress_array
 from .modes import BarModes, axial_modes, torsional_modes
 from .params import DrillStringParams
 
-__all__ = ["ModalBasis", "SteadyState", "modal_basis", "steady_state", "steady_states"]
-
-# parameters that the steady state needs but the modal basis does not
-_OPERATING_GROUPS = ("operating", "mud", "simulation", "rock", "bit", "friction")
-
+__all__ = ["ModalBasis", "SteadyState", "BitRockConstants", "bit_rock_constants", "modal_basis",
+           "steady_state", "steady_states"]
 
 @dataclass(frozen=True)
 class ModalBasis:
@@ -86,7 +83,8 @@ class ModalBasis:
         return self.C2
 
     @property
-    def C4_K6(self) -> np.ndarray:
+    def K6(self) -> np.ndarray:
+        """Coefficient of x'' s (from rho J u_r'' Psi_x): equals C4."""
         return self.C4
 
     def node_values(self, pair) -> np.ndarray:
@@ -171,6 +169,30 @@ def _modal_basis_cached(key: tuple) -> ModalBasis:
 
 
 @dataclass(frozen=True)
+class BitRockConstants:
+    """Coefficients of the bit-rock law (Eqs. 3-6, erratum sigma in the friction torque).
+
+    W = H(d) [cut_force d + friction_force H(u')],
+    T = H(d) [cut_torque d H(w) + friction_torque mu(w) H(u')].
+    """
+
+    cut_force: float        # a eps zeta (N/m)
+    cut_torque: float       # a^2 eps / 2 (N.m/m)
+    friction_force: float   # sigma a l (N), the friction-only load
+    friction_torque: float  # a^2 sigma gamma l / 2 (N.m)
+
+
+def bit_rock_constants(params: DrillStringParams) -> BitRockConstants:
+    b, r = params.bit, params.rock
+    a = b.radius
+    return BitRockConstants(
+        cut_force=a * r.intrinsic_specific_energy * b.inclination_number,
+        cut_torque=0.5 * a ** 2 * r.intrinsic_specific_energy,
+        friction_force=r.contact_stress * a * b.wear_flat_length,
+        friction_torque=0.5 * a ** 2 * r.contact_stress * b.geometry_coefficient * b.wear_flat_length)
+
+
+@dataclass(frozen=True)
 class SteadyState:
     """Steady drilling at the operating point (Eqs. 16-19, 28-30, 44, 58).
 
@@ -178,7 +200,10 @@ class SteadyState:
     (m/s), ``delay`` tau0 (s), ``bit_torque`` T0 (N.m), ``wob`` W0 (N), ``hook_load`` H0
     (N), ``mud_force`` (N, steady axial mud drag on the string), ``mud_torque`` (N.m),
     ``surface_torque`` (N.m).  Node arrays: ``axial_strain`` U_s', ``axial_curvature``
-    U_s'', ``twist_rate`` phi_s', ``twist_curvature`` phi_s''.
+    U_s'', ``twist_rate`` phi_s', ``twist_curvature`` phi_s'', ``axial_drag`` and
+    ``torsional_drag`` the steady mud force and torque per unit length.  A batch
+    (:func:`steady_states`) has a leading dimension k on every field; :meth:`point`
+    takes one operating point out of it.
     """
 
     omega: float
@@ -195,12 +220,19 @@ class SteadyState:
     axial_curvature: np.ndarray
     twist_rate: np.ndarray
     twist_curvature: np.ndarray
+    axial_drag: np.ndarray            # (q,) steady mud force per length, N/m
+    torsional_drag: np.ndarray        # (q,) steady mud torque per length, N.m/m
     axial_drag_slope: np.ndarray      # (q,) d(mud force per length)/dv at V0, N.s/m2
     torsional_drag_slope: np.ndarray  # (q,) d(mud torque per length)/dw at Omega, N.s
     int_eta_inertia: np.ndarray       # (Nx,) int rho A eta (1 + U_s')
     int_eta_curvature: np.ndarray     # (Nx,) int rho A eta U_s''
     int_psi_inertia: np.ndarray       # (Nt,) int rho J psi phi_s'
     int_psi_curvature: np.ndarray     # (Nt,) int rho J psi phi_s''
+
+    def point(self, i: int) -> "SteadyState":
+        """Operating point i of a batch: scalars and (q,) node arrays."""
+        return SteadyState(**{name: (float(value[i]) if value.ndim == 1 else value[i])
+                              for name, value in self.__dict__.items()})
 
 
 def mud_axial_law(basis: ModalBasis, params: DrillStringParams, speed, slope: bool = False) -> np.ndarray:
@@ -238,9 +270,7 @@ def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega, slope
 
 def steady_state(params: DrillStringParams, basis: ModalBasis | None = None) -> SteadyState:
     """Steady drilling at ``params.operating`` (omega, wob): scalars and (q,) node arrays."""
-    batch = steady_states(params, [params.operating.omega], [params.operating.wob], basis)
-    return SteadyState(**{name: (float(value[0]) if value.ndim == 1 else value[0])
-                          for name, value in batch.__dict__.items()})
+    return steady_states(params, [params.operating.omega], [params.operating.wob], basis).point(0)
 
 
 def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | None = None) -> SteadyState:
@@ -252,19 +282,16 @@ def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | Non
     basis = basis or modal_basis(params)
     omega = np.asarray(omega, dtype=float).reshape(-1)
     wob = np.asarray(wob, dtype=float).reshape(-1)
-    b, r, f, mud = params.bit, params.rock, params.friction, params.mud
+    b, f, mud = params.bit, params.friction, params.mud
     rho, grav = params.material.density, params.material.gravity
-    a = b.radius
-    friction_load = r.contact_stress * a * b.wear_flat_length
+    bit = bit_rock_constants(params)
     with np.errstate(invalid="ignore", divide="ignore"):
-        d0 = (wob - friction_load) / (a * r.intrinsic_specific_energy * b.inclination_number)  # Eq. (18)
+        d0 = (wob - bit.friction_force) / bit.cut_force                                      # Eq. (18)
         d0 = np.where(d0 > 0, d0, np.nan)
         v0 = omega * d0 / (2.0 * math.pi)                                                      # Eq. (58)
         tau0 = 2.0 * math.pi / (b.n_blades * omega)                                           # Eq. (44)
     mu0 = np.array([friction_coefficient(w, f.mu_static, f.mu_kinetic, f.c1, f.c2) for w in omega])
-    # Eq. (16) with the erratum: friction factor sigma, not epsilon
-    t0 = 0.5 * a ** 2 * r.intrinsic_specific_energy * d0 + 0.5 * a ** 2 * r.contact_stress \
-        * b.geometry_coefficient * b.wear_flat_length * mu0
+    t0 = bit.cut_torque * d0 + bit.friction_torque * mu0   # Eq. (16), erratum: sigma, not epsilon
 
     k = len(omega)
     x, w, sec = basis.x_nodes, basis.w_nodes, basis.section
@@ -301,6 +328,7 @@ def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | Non
         omega=omega, wob=wob, depth_of_cut=d0, penetration_rate=v0, delay=tau0, bit_torque=t0,
         hook_load=hook, mud_force=mud_force, mud_torque=mud_torque, surface_torque=t0 + mud_torque,
         axial_strain=strain, axial_curvature=curvature, twist_rate=twist_rate, twist_curvature=twist_curv,
+        axial_drag=drag, torsional_drag=torque,
         axial_drag_slope=nodes(ax_slope_s), torsional_drag_slope=nodes(to_slope_s),
         int_eta_inertia=(wa * (1.0 + strain)) @ basis.eta.T,
         int_eta_curvature=(wa * curvature) @ basis.eta.T,

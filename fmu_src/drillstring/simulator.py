@@ -234,7 +234,6 @@ class Simulator:
             "omega_prev": self._omega_prev.copy(), "info": self._info.copy(),
             "buffer_times": self.times.copy(), "buffer_values": self.values.copy(),
             "buffer_meta": self.meta.copy(), "buffer_hint": self.hint.copy(),
-            "failed": np.array([1 if self._failed else 0], dtype=np.int64),
             "nominal": self._nominal.copy(),
         }
 
@@ -271,9 +270,7 @@ class Simulator:
             nominal = np.array(state["nominal"], dtype=np.float64)
             if nominal.shape == (2,) and np.all(np.isfinite(nominal)):
                 self._nominal = nominal
-        self._failed = "restored after a failure" if int(np.asarray(state.get("failed", [0]))[0]) else ""
-        if self._failed:
-            self._failed = ""
+        self._failed = ""   # a restored state is consistent: stepping may go on from it
 
 
 @dataclass
