@@ -67,25 +67,36 @@ class GridStability:
         return (self.status == "ok") & (self.spectral_radius < 1.0)
 
 
-def analyze_points(params: DrillStringParams, omega, wob, p: int = DEFAULT_P,
-                   chunk_size: int = 512) -> GridStability:
-    """Stability at the operating points (omega[i], wob[i]) (rad/s, N)."""
+def grid_stability(params: DrillStringParams, omega, wob, p: int, dominant_roots) -> GridStability:
+    """The shared frame of every grid analysis: linearise, solve the "ok" points, collect.
+
+    ``dominant_roots(lin, ok_index)`` returns (lambda, mu, invalid) for the points
+    ``ok_index`` of the :class:`~drillstring.linear.LinearBatch` ``lin``; points whose
+    linearisation failed, or that the solver marks invalid, get NaN and their status.
+    """
     omega = np.asarray(omega, dtype=float).reshape(-1)
     wob = np.asarray(wob, dtype=float).reshape(-1)
     lin = linear_models(params, omega, wob)
     status = lin.status.astype(object)
-    ok = lin.ok
     lam = np.full(len(omega), np.nan, dtype=complex)
     mu = np.full(len(omega), np.nan, dtype=complex)
-    if ok.any():
-        lam_ok, mu_ok, invalid = dominant_root_batch(lin.A[ok], lin.B[ok], lin.tau[ok], p,
-                                                     shift_invariant=lin.shift_index,
-                                                     chunk_size=chunk_size, return_invalid=True)
-        lam[ok], mu[ok] = lam_ok, mu_ok
-        idx = np.nonzero(ok)[0][invalid]
-        status[idx] = "not finite"
+    ok_index = np.flatnonzero(lin.ok)
+    if len(ok_index):
+        lam[ok_index], mu[ok_index], invalid = dominant_roots(lin, ok_index)
+        status[ok_index[invalid]] = "not finite"
     return GridStability(omega=omega, wob=wob, spectral_radius=np.abs(mu), growth_rate=lam.real,
                          frequency=np.abs(lam.imag), status=status.astype(str), p=p)
+
+
+def analyze_points(params: DrillStringParams, omega, wob, p: int = DEFAULT_P,
+                   chunk_size: int = 512) -> GridStability:
+    """Stability at the operating points (omega[i], wob[i]) (rad/s, N): the reference path
+    (compressed semi-discretization map, deflated, eigenvalues in batches)."""
+    def dominant_roots(lin, ok):
+        return dominant_root_batch(lin.A[ok], lin.B[ok], lin.tau[ok], p, shift_invariant=lin.shift_index,
+                                   chunk_size=chunk_size, return_invalid=True)
+
+    return grid_stability(params, omega, wob, p, dominant_roots)
 
 
 def analyze_point(params: DrillStringParams, p: int = DEFAULT_P) -> PointStability:

@@ -69,9 +69,8 @@ import numpy as np
 
 from drillstring import DrillStringParams
 from drillstring._jit import JIT_ENABLED, njit
-from drillstring.linear import linear_models
 
-from .analysis import DEFAULT_P, GridStability
+from .analysis import DEFAULT_P, GridStability, grid_stability
 from .semidiscretization import _check_shift, dominant_root_batch
 
 if JIT_ENABLED:  # pragma: no cover - depends on the environment
@@ -520,27 +519,19 @@ def analyze_points_fast(params: DrillStringParams, omega, wob, p: int = DEFAULT_
         ``spectral_radius`` equal to the reference to ~1e-13 relative.
     """
     p = _check_p(p)
-    omega = np.asarray(omega, dtype=float).reshape(-1)
-    wob = np.asarray(wob, dtype=float).reshape(-1)
-    lin = linear_models(params, omega, wob)
-    status = lin.status.astype(object)
-    ok = lin.ok
-    lam = np.full(len(omega), np.nan, dtype=complex)
-    mu = np.full(len(omega), np.nan, dtype=complex)
-    info = {"iterations": np.full(len(omega), -1, np.int64),
-            "fallback": np.zeros(len(omega), bool)}
-    if ok.any():
-        oi = np.flatnonzero(ok)
-        order = path_order(omega[oi], wob[oi])
-        lam_ok, mu_ok, invalid, inf = dominant_root_rank_one(
-            lin.A[oi], lin.B[oi], lin.tau[oi], p, shift_invariant=lin.shift_index,
+    n_points = np.size(omega)
+    info = {"iterations": np.full(n_points, -1, np.int64), "fallback": np.zeros(n_points, bool)}
+
+    def dominant_roots(lin, ok):
+        order = path_order(lin.omega[ok], lin.wob[ok])
+        lam, mu, invalid, inf = dominant_root_rank_one(
+            lin.A[ok], lin.B[ok], lin.tau[ok], p, shift_invariant=lin.shift_index,
             order=order, return_info=True)
-        lam[oi], mu[oi] = lam_ok, mu_ok
-        status[oi[invalid]] = "not finite"
-        info["iterations"][oi] = inf["iterations"]
-        info["fallback"][oi] = inf["fallback"]
-    g = GridStability(omega=omega, wob=wob, spectral_radius=np.abs(mu), growth_rate=lam.real,
-                      frequency=np.abs(lam.imag), status=status.astype(str), p=p)
+        info["iterations"][ok] = inf["iterations"]
+        info["fallback"][ok] = inf["fallback"]
+        return lam, mu, invalid
+
+    g = grid_stability(params, omega, wob, p, dominant_roots)
     return (g, info) if return_info else g
 
 
