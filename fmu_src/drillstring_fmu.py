@@ -50,6 +50,8 @@ from drillstring_stability.margin import MarginMonitor  # noqa: E402
 #: parameters that may change at communication points (-> Simulator.set_operating_point)
 TUNABLE = {"operating.omega": "omega", "operating.wob": "wob"}
 INPUT_NAMES = tuple(s.name for s in INPUTS)
+# step_model unpacks the inputs in this order (the arguments of Simulator.step_to)
+assert INPUT_NAMES == ("omega_top", "hook_load", "top_drive_torque", "block_velocity"), INPUT_NAMES
 _SURFACE_SPEED = [s.name for s in OUTPUTS].index("surface_speed")
 _WOB = [s.name for s in OUTPUTS].index("wob")
 _NAN = float("nan")
@@ -87,6 +89,7 @@ class DrillString(PlumbedSlave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=50.0, step_size=0.05)
     fmu_name = "drillstring.fmu"
     fmi_variables = VARIABLES
+    inputs_as_list = True            # step_model unpacks them in INPUT_NAMES order
     bundled_packages = ("drillstring", "drillstring_stability")
     fixed_parameter_hint = (f"change the run through the inputs ({', '.join(INPUT_NAMES)}), or fmi2Reset "
                             "and initialize again")
@@ -121,12 +124,6 @@ class DrillString(PlumbedSlave):
             return nominal_inputs(self._fresh_simulator())[name]
         except Exception:  # noqa: BLE001 - invalid parameters: no implied value yet
             return _NAN
-
-    def input_values(self) -> dict:
-        if self._sim is None:
-            return super().input_values()
-        values, is_set, nominal = self._inputs, self._input_set, self._nominal   # the per-step path
-        return {n: (values[n] if is_set[n] else nominal[n]) for n in INPUT_NAMES}
 
     def declared_input_start(self, name: str) -> float:
         """Implied by the default parameters (recorded at build time)."""
@@ -177,21 +174,17 @@ class DrillString(PlumbedSlave):
         outputs["linearly_stable"] = m.stable
         return outputs
 
-    def step_model(self, t: float, h: float, inputs: dict) -> dict:
-        sim = self._sim
-        # end exactly on the master's communication point (the simulator's clock does not drift)
-        dt = (t + h) - (self._t0 + sim.time)
-        if not dt > 0.0:
-            dt = h
+    def step_model(self, t: float, h: float, inputs: list) -> list:
+        omega_top, hook_load, top_drive_torque, block_velocity = inputs   # INPUT_NAMES order
         try:
-            sim.step(dt, inputs["omega_top"], inputs["hook_load"], inputs["top_drive_torque"],
-                     inputs["block_velocity"])
+            # one compiled call; ends exactly on the master's communication point t + h
+            outputs = self._sim.step_to(t + h, h, omega_top, hook_load, top_drive_torque, block_velocity,
+                                        self._t0)
         except SimulationError as exc:
             raise StepFailed(f"SimulationError: {exc}") from None
         except ValueError as exc:
             raise StepRefused(str(exc)) from None
-        outputs = sim.output_list()            # OUTPUTS order, then the margin (VARIABLES order)
-        margin = self._margin
+        margin = self._margin                  # outputs: OUTPUTS order, then the margin (VARIABLES order)
         if margin.interval > 0.0:
             margin.add(t + h, outputs[_SURFACE_SPEED], outputs[_WOB])
         m = margin.margin

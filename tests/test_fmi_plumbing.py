@@ -213,6 +213,95 @@ def test_state_round_trip_through_bytes_into_a_fresh_instance(monkeypatch):
     assert not fresh.do_step(0.6, 0.1)
 
 
+class Tank(PlumbedSlave):
+    """The per-step path of the plumbing: inputs as a list, outputs as a list, an unset
+    input whose value follows a tunable parameter.  Level h' = (inflow - outflow) / area."""
+
+    fmu_name = "tank.fmu"
+    inputs_as_list = True
+    fmi_variables = (
+        Var("area", "parameter", float, "m2", "Cross-section", start=2.0),
+        Var("nominal_outflow", "parameter", float, "m3/s", "Outflow while unset", start=0.5, tunable=True),
+        Var("inflow", "input", float, "m3/s", "Inflow", start=0.0),
+        Var("outflow", "input", float, "m3/s", "Outflow (unset: nominal_outflow)", start=0.5),
+        Var("level", "output", float, "m", "Level"),
+        Var("rate", "output", float, "m/s", "Level rate"),
+        Var("empty", "output", bool, "", "Level below 0"),
+    )
+
+    def __init__(self, **kwargs):
+        self.level = 0.0
+        self.seen = None
+        super().__init__(**kwargs)
+
+    def unset_input(self, name):
+        return self._values["nominal_outflow"] if name == "outflow" else super().unset_input(name)
+
+    def build_model(self):
+        self.level = 1.0
+        return {"level": 1.0, "rate": 0.0, "empty": False}
+
+    def step_model(self, t, h, inputs):
+        self.seen = inputs
+        inflow, outflow = inputs
+        rate = (inflow - outflow) / self._values["area"]
+        self.level += h * rate
+        return [self.level, rate, 1.0 if self.level < 0.0 else 0.0]
+
+    def model_state(self):
+        return {"level": self.level}, {}
+
+    def restore_model(self, meta, arrays):
+        self.level = float(meta["level"])
+
+
+def test_the_per_step_path_gives_the_checked_paths_answers(monkeypatch):
+    monkeypatch.setenv("DRILLSTRING_FMU_STDERR", "0")
+    s = Tank(instance_name="tank", resources=".")
+    s.setup_experiment(0.0)
+    s.exit_initialization_mode()
+    vr = {name: _vr(s, name) for name in ("area", "nominal_outflow", "inflow", "outflow", "level", "rate", "empty")}
+    s.set_real([vr["inflow"]], [1.5])
+    assert s.do_step(0.0, 1.0) and s.seen == [1.5, 0.5]               # unset outflow: the nominal
+    assert s.get_real([vr["level"], vr["rate"]]) == [1.5, 0.5]       # level 1 + (1.5 - 0.5) / 2
+    assert s.get_real([vr["rate"]]) == [0.5] and s.get_boolean([vr["empty"]]) == [False]
+    s.set_real([vr["nominal_outflow"]], [4.5])                       # tuned: the unset input follows
+    assert s.do_step(1.0, 1.0) and s.seen == [1.5, 4.5]
+    assert s.get_real([vr["level"], vr["rate"]]) == [0.0, -1.5]
+    # a mixed request (an output and a parameter) takes the checked path, same values
+    assert s.get_real([vr["rate"], vr["area"], vr["level"]]) == [-1.5, 2.0, 0.0]
+    s.set_real([vr["inflow"], vr["outflow"], vr["area"]], [0.0, 1.0, 3.0])   # area is fixed: kept
+    assert s.do_step(2.0, 1.0) and s.seen == [0.0, 1.0]
+    assert s.get_real([vr["level"]]) == [-0.5] and s.get_boolean([vr["empty"]]) == [True]
+    assert s.output_values() == {"level": -0.5, "rate": -0.5, "empty": True}
+    assert any("area is a fixed parameter" in m for m in _errors(s))
+    # a non-finite input refuses the steps until a finite value is set, the state untouched
+    s.set_real([vr["outflow"], vr["inflow"]], [float("nan"), 2.0])
+    assert not s.do_step(3.0, 1.0) and not s.do_step(3.0, 1.0) and s.get_real([vr["level"]]) == [-0.5]
+    s.set_real([vr["outflow"]], [1.0])
+    assert s.do_step(3.0, 1.0) and s.seen == [2.0, 1.0] and s.get_real([vr["level"]]) == [0.0]
+    text = "\n".join(_errors(s, Fmi2Status.discard))
+    assert "input outflow = nan is not finite" in text and "non-finite input(s) outflow = nan" in text
+    s.set_real([vr["inflow"]], [1])                                  # an int: cast by the checked path
+    assert s.do_step(4.0, 1.0) and s.seen == [1.0, 1.0] and type(s.seen[0]) is float
+    assert math.isnan(s.get_real([99])[0])                           # no such variable: NaN, logged
+    assert any("valueReference 99 does not exist" in m for m in _errors(s))
+
+
+def test_the_per_step_path_survives_a_state_round_trip(monkeypatch):
+    monkeypatch.setenv("DRILLSTRING_FMU_STDERR", "0")
+    s = Tank(instance_name="tank", resources=".")
+    s.exit_initialization_mode()
+    inflow, level = _vr(s, "inflow"), _vr(s, "level")
+    s.set_real([inflow], [1.0])
+    s.do_step(0.0, 1.0)
+    blob = Tank._fmu_state_to_bytes(s._get_fmu_state())
+    fresh = Tank(instance_name="fresh", resources=".")
+    fresh._set_fmu_state(Tank._fmu_state_from_bytes(blob))
+    assert fresh.do_step(1.0, 1.0) and fresh.seen == [1.0, 0.5]      # set inflow kept, outflow unset
+    assert fresh.get_real([level]) == [1.5]
+
+
 def test_model_description_has_units_structure_and_exact_starts():
     s = Lag(instance_name="xml", resources=".")
     root = s.to_xml()

@@ -86,6 +86,55 @@ def test_state_restore_redo_is_bitwise_identical():
         sim.set_state({"z": np.zeros(3)})
 
 
+def _fresh_rhs(sim):
+    """The right-hand side at the simulator's current state, computed anew."""
+    from drillstring import kernel
+
+    dz = np.zeros_like(sim.z)
+    info = np.zeros_like(sim._info)
+    scratch = np.zeros(sim._work.shape[1])
+    hint = sim.hint.copy()
+    status = kernel.rhs(sim.time, sim.z, sim.theta[0], sim._u, sim.model, sim.times, sim.values, sim.meta, hint,
+                        dz, info, scratch)
+    assert status == 0
+    return dz, info
+
+
+def test_the_carried_first_right_hand_side_is_the_one_at_the_new_state():
+    """A step reuses the last right-hand side of the step before (first-same-as-last across
+    calls): it must be the right-hand side at the state the next step starts from, also
+    through stick phases (thinned history) and after a surface-speed jump."""
+    from drillstring import kernel
+
+    sim = Simulator(DrillStringParams(**STICK_SLIP))
+    checked = stuck = 0
+    for k in range(1, 3001):
+        sim.step(1e-3, 40.0 if k < 2000 else 35.0)
+        if k % 50 == 0 or k == 2000:
+            assert sim._work[kernel.W_CARRY_KEY, 0] == 1.0
+            dz, info = _fresh_rhs(sim)
+            np.testing.assert_allclose(sim._work[0, :len(dz)], dz, rtol=1e-13, atol=1e-13 * np.abs(dz).max())
+            np.testing.assert_allclose(sim._info, info, rtol=1e-13, atol=1e-10)
+            checked += 1
+            stuck += bool(info[kernel.I_STUCK] > 0.5)
+    assert checked == 60 and stuck > 0
+
+
+def test_a_state_changed_between_steps_is_not_stepped_with_a_stale_right_hand_side():
+    sim = Simulator(DrillStringParams(**STICK_SLIP))
+    for _ in range(500):
+        sim.step(1e-3)
+    state = sim.get_state()
+    state["z"][1] += 1e-3
+    restored = Simulator(DrillStringParams(**STICK_SLIP))
+    restored.set_state({k: v for k, v in state.items() if k != "carry"})   # no carry: computed anew
+    sim.z[1] += 1e-3                                                        # changed in place
+    for _ in range(200):
+        sim.step(1e-3)
+        restored.step(1e-3)
+    np.testing.assert_array_equal(sim.z, restored.z)
+
+
 def test_bad_inputs_are_refused_with_clear_errors():
     sim = Simulator(DrillStringParams())
     with pytest.raises(ValueError, match="omega_top = nan rad/s"):

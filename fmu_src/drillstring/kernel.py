@@ -72,6 +72,11 @@ INFO_FIELDS = ("wob", "tob", "depth_of_cut", "delay", "stuck", "off_bottom", "bi
  I_BIT_POS, I_SURFACE_TORQUE, I_SURFACE_SPEED, I_LINE_FORCE, I_BOTTOM_POS, I_BOTTOM_VEL) = range(15)
 
 STATUS_OK, STATUS_HISTORY, STATUS_BLOWUP, STATUS_GROW = 0, 1, 2, 3
+
+# rows of advance()'s work array: k1..k4, the trial state, rhs scratch, and the carry of
+# the first-same-as-last right-hand side across calls (state; [valid, t, theta, u...])
+W_CARRY, W_CARRY_KEY = 6, 7
+WORK_ROWS = 8
 STATUS_TEXT = {0: "ok", 1: "the delay history is too short (a stick outlasts the buffer)",
                2: "the integration blew up (non-finite or runaway state)",
                3: "the delay history buffer must grow before the next sample"}
@@ -395,6 +400,15 @@ def advance(z, theta, t0, dt, n_steps, u, m, times, values, meta, hint, info, wo
     Returns (status, steps_done); on a non-zero status the state is the one after
     ``steps_done`` steps (consistent: the caller may grow the buffer and continue).
     ``info`` holds the bit quantities of the final state on success.
+
+    ``work`` (WORK_ROWS, >= size): the stages, scratch, and the record of the last step
+    completed (:data:`W_CARRY`: the state it ended in, :data:`W_CARRY_KEY`: [valid, t,
+    theta, u...]).  A call that starts from exactly that state, time, angle and inputs
+    reuses that step's last right-hand side as its first (first-same-as-last across
+    calls, as between the steps of one call): n calls of one step take the same
+    arithmetic as one call of n steps.  Whoever changes the state between calls other
+    than through this function clears ``work[W_CARRY_KEY, 0]`` (:func:`forget_carry`);
+    the key covers z, theta, t and u.
     """
     size = z.shape[0]
     k1 = work[0]
@@ -403,15 +417,25 @@ def advance(z, theta, t0, dt, n_steps, u, m, times, values, meta, hint, info, wo
     k4 = work[3]
     tmp = work[4]
     scratch = work[5]
+    carry = work[W_CARRY]
+    key = work[W_CARRY_KEY]
     limit = 1e12
     omega_top = imposed_top_speed(m.scalars, u)
     band = m.scalars[S_STICK_BAND]
     bs3 = m.scalars[S_INTEGRATOR] == 1.0
     # k1 of each step is the right-hand side at its start (computed once: first-same-as-last)
-    st = rhs(t0, z, theta[0], u, m, times, values, meta, hint, k1, info, scratch)
-    if st != 0:
-        return st, 0
+    reuse = key[0] == 1.0 and key[1] == t0 and key[2] == theta[0]
+    for i in range(N_INPUTS):
+        reuse = reuse and key[3 + i] == u[i]
+    for i in range(size):
+        reuse = reuse and carry[i] == z[i]
+    key[0] = 0.0
+    if not reuse:
+        st = rhs(t0, z, theta[0], u, m, times, values, meta, hint, k1, info, scratch)
+        if st != 0:
+            return st, 0
     for step in range(n_steps):
+        key[0] = 0.0   # the stages overwrite info (and the last one k1)
         t = t0 + step * dt
         th = theta[0]
         # bit kinematics at t (info holds the right-hand side at the step's start)
@@ -485,7 +509,26 @@ def advance(z, theta, t0, dt, n_steps, u, m, times, values, meta, hint, info, wo
         if push_now:
             buffer_push_counted(times, values, meta, hint, t_new, info[I_BIT_ANGLE], info[I_BIT_SPEED],
                                 info[I_BOTTOM_POS], info[I_BOTTOM_VEL])
+        # k1 and info now belong to (t_new, z, theta, u): the next step's, or the next call's
+        for i in range(size):
+            carry[i] = z[i]
+        key[1] = t_new
+        key[2] = th_new
+        for i in range(N_INPUTS):
+            key[3 + i] = u[i]
+        key[0] = 1.0
     return STATUS_OK, n_steps
+
+
+def forget_carry(work):
+    """Drop the record that lets the next :func:`advance` reuse its first right-hand side
+    (the state, the history or ``info`` changed outside it)."""
+    work[W_CARRY_KEY, 0] = 0.0
+
+
+def work_allocate(size: int, n_axial: int, n_torsional: int):
+    """The ``work`` array of :func:`advance` for a state of ``size`` entries."""
+    return np.zeros((WORK_ROWS, max(size, 4 + n_axial + n_torsional + 4, 3 + N_INPUTS)))
 
 
 @njit(_nrt=False)
@@ -494,6 +537,48 @@ def substeps(dt, time_step):
     (the rule of :meth:`drillstring.simulator.Simulator.step`)."""
     n = int(math.ceil(dt / time_step - 1e-9))
     return n if n > 1 else 1
+
+
+@njit(_nrt=False)
+def step_held(z, theta, clock, omega_prev, top_projection, u, m, times, values, meta, hint, info, work, out_index,
+              out, jump_start, time_step, dt, t_end, origin, omega_top, hook_load, top_drive_torque,
+              block_velocity):
+    """One :meth:`drillstring.simulator.Simulator.step` in one compiled call (an FMU's doStep).
+
+    The inputs (already checked) are held in ``u``.  In speed mode a jump of the surface
+    speed from ``omega_prev[0]`` moves the torsional modal speeds ``z[jump_start:...]`` by
+    ``-top_projection * jump`` (the bit's speed stays continuous).  The step length is
+    ``t_end - (origin + clock[0])`` when ``t_end`` is a number and that is > 0 (a step that
+    ends exactly on a master's communication point), else ``dt``; it takes
+    :func:`substeps` equal internal steps of :func:`advance`.  On success ``clock[0]``
+    moves by the step length and ``out[k] = info[out_index[k]]`` (the outputs).
+
+    Returns (status, steps_done, step_length); on a non-zero status ``clock[0]`` is
+    unchanged and the state is the one after ``steps_done`` internal steps (the caller
+    finishes the step, e.g. after growing the delay buffer).
+    """
+    if t_end == t_end:
+        length = t_end - (origin + clock[0])
+        if length > 0.0:
+            dt = length
+    u[U_OMEGA_TOP] = omega_top
+    u[U_HOOK_LOAD] = hook_load
+    u[U_TOP_DRIVE_TORQUE] = top_drive_torque
+    u[U_BLOCK_VELOCITY] = block_velocity
+    jump = omega_top - omega_prev[0]
+    if jump != 0.0 and not m.scalars[S_TORQUE_MODE] > 0.0:
+        for i in range(top_projection.shape[0]):
+            z[jump_start + i] = z[jump_start + i] - top_projection[i] * jump
+        omega_prev[0] = omega_top
+    n_sub = substeps(dt, time_step)
+    t0 = clock[0]
+    st, done = advance(z, theta, t0, dt / n_sub, n_sub, u, m, times, values, meta, hint, info, work)
+    if st != STATUS_OK:
+        return st, done, dt
+    clock[0] = t0 + dt
+    for k in range(out_index.shape[0]):
+        out[k] = info[out_index[k]]
+    return STATUS_OK, n_sub, dt
 
 
 @njit(_nrt=False)

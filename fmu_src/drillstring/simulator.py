@@ -38,6 +38,10 @@ __all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_
 
 MAX_BUFFER_GROWTH = 16
 
+# bounds of the step inputs (sanity limits of a rig, not physics): |omega_top| (rad/s),
+# |top_drive_torque| (N m), |block_velocity| (m/s); the hook load lies in [-M g, 2 M g]
+OMEGA_LIMIT, TORQUE_LIMIT, BLOCK_SPEED_LIMIT = 1000.0, 1e7, 10.0
+
 # (output name, entry of the kernel's info vector, True for a flag), signals.OUTPUTS order
 _INFO_OF = {"bit_speed": kernel.I_BIT_SPEED, "bit_velocity": kernel.I_BIT_VEL, "wob": kernel.I_WOB,
             "tob": kernel.I_TOB, "depth_of_cut": kernel.I_DEPTH, "delay": kernel.I_DELAY,
@@ -48,6 +52,7 @@ _OUTPUT_INFO = tuple((s.name, _INFO_OF[s.name], s.kind is bool) for s in OUTPUTS
 _OUTPUT_NAMES = tuple(s.name for s in OUTPUTS)
 _OUTPUT_INDEX = tuple(_INFO_OF[s.name] for s in OUTPUTS)
 _BOOL_POSITIONS = tuple(k for k, s in enumerate(OUTPUTS) if s.kind is bool)
+_OUTPUT_INDEX_ARRAY = np.array(_OUTPUT_INDEX, dtype=np.int64)
 
 
 def _compiled_entry(dispatcher, args, model_type=None):
@@ -81,6 +86,12 @@ class Simulator:
     params : DrillStringParams
         Validated parameters; the operating point sets the steady state the modal
         coordinates are measured from and the nominal inputs.
+
+    Notes
+    -----
+    The state arrays (``z``, ``theta``, the history ``times``/``values``/``meta``/``hint``)
+    are bound to the compiled step once: change their values in place if you must, and
+    replace them only through :meth:`set_state`.
     """
 
     def __init__(self, params: DrillStringParams):
@@ -103,16 +114,20 @@ class Simulator:
         m2_inv_psi = np.linalg.solve(self.basis.M2, self.basis.psi_bit)
         self._top_projection = m2_inv_psi / (self.basis.psi_bit @ m2_inv_psi)
         self._initial_capacity = int(buffer_capacity(params.simulation.max_delay, self.time_step))
-        self._work = np.zeros((6, max(2 * self._n + 1, 4 + nx + nt + 4)))
+        self._work = kernel.work_allocate(2 * self._n + 1, nx, nt)
         self._info = np.zeros(len(kernel.INFO_FIELDS))
         self._failed = ""
         self._nominal = self._nominal_of(self.steady)
         self._u = self._nominal.copy()             # inputs of the current step (kernel.U_* order)
         weight = self.basis.mass * self.params.material.gravity
         # input ranges of check_inputs: (name, unit, low, high), signals.INPUTS order
-        self._input_ranges = (("omega_top", "rad/s", -1000.0, 1000.0), ("hook_load", "N", -weight, 2.0 * weight),
-                              ("top_drive_torque", "N.m", -1e7, 1e7), ("block_velocity", "m/s", -10.0, 10.0))
-        self._substep_cache = (None, 1, 0.0)        # (dt, n_sub, h) of the last step length
+        self._hook_low, self._hook_high = -weight, 2.0 * weight
+        self._input_ranges = (("omega_top", "rad/s", -OMEGA_LIMIT, OMEGA_LIMIT),
+                              ("hook_load", "N", self._hook_low, self._hook_high),
+                              ("top_drive_torque", "N.m", -TORQUE_LIMIT, TORQUE_LIMIT),
+                              ("block_velocity", "m/s", -BLOCK_SPEED_LIMIT, BLOCK_SPEED_LIMIT))
+        self._jump_start = self._n + 1 + nx          # first torsional modal speed in z
+        self._out = np.zeros(len(OUTPUTS))          # outputs of the last step_to (OUTPUTS order)
         self._progress = np.zeros(2, dtype=np.int64)
         self._run_intervals = None
         self._reset_state()
@@ -123,6 +138,17 @@ class Simulator:
         self._advance = _compiled_entry(kernel.advance, (self.z, self.theta, 0.0, self.time_step, 1, self._u,
                                                          self.model, self.times, self.values, self.meta,
                                                          self.hint, self._info, self._work), self._model_type)
+        self._bind()
+        self._step_compiled = _compiled_entry(kernel.step_held, self._step_args + (1e-3, math.nan, 0.0, 0.0, 0.0,
+                                                                                   0.0, 0.0), self._model_type)
+
+    def _bind(self) -> None:
+        """The arrays and constants of every kernel.step_held call, bound once (the per-step
+        path passes them as one tuple); rebound whenever an array is replaced (set_state,
+        a grown history)."""
+        self._step_args = (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u,
+                           self.model, self.times, self.values, self.meta, self.hint, self._info, self._work,
+                           _OUTPUT_INDEX_ARRAY, self._out, self._jump_start, self.time_step)
 
     def _nominal_of(self, steady) -> np.ndarray:
         """Values the inputs hold when never set (signals.INPUTS order)."""
@@ -229,6 +255,7 @@ class Simulator:
                                 1e3, 0.0)
 
     def _evaluate(self, u) -> None:
+        kernel.forget_carry(self._work)
         dz = np.zeros_like(self.z)
         status = kernel.rhs(self._time[0], self.z, self.theta[0], np.asarray(u, dtype=float), self.model,
                             self.times, self.values, self.meta, self.hint, dz, self._info, self._work[5])
@@ -306,43 +333,72 @@ class Simulator:
             when the integration blows up or the delay history cannot be extended; the
             simulator then refuses further steps (restore a saved state or reset).
         """
-        # the per-call path of an FMU's doStep: plain float arithmetic, no allocation; the
-        # messages are built only when a check fails
         nom = self._nominal
         w = float(nom[0] if omega_top is None else omega_top)
         hl = float(nom[1] if hook_load is None else hook_load)
         tq = float(nom[2] if top_drive_torque is None else top_drive_torque)
         bv = float(nom[3] if block_velocity is None else block_velocity)
-        r = self._input_ranges
-        if not (-1000.0 <= w <= 1000.0 and r[1][2] <= hl <= r[1][3] and -1e7 <= tq <= 1e7
-                and -10.0 <= bv <= 10.0 and isinstance(dt, (int, float)) and 0.0 < dt < math.inf):
+        if not (isinstance(dt, (int, float)) and 0.0 < dt < math.inf):
             problems = self.check_inputs(w, hl, dt, tq, bv)
-            if problems:
-                raise ValueError("; ".join(problems))
+            raise ValueError("; ".join(problems))
+        dt = float(dt)
+        if not (-OMEGA_LIMIT <= w <= OMEGA_LIMIT and self._hook_low <= hl <= self._hook_high
+                and -TORQUE_LIMIT <= tq <= TORQUE_LIMIT and -BLOCK_SPEED_LIMIT <= bv <= BLOCK_SPEED_LIMIT) \
+                or self._failed:
+            self._refuse(dt, w, hl, tq, bv)
+        status, done, length = self._step_compiled(*self._step_args, dt, math.nan, 0.0, w, hl, tq, bv)
+        if status != kernel.STATUS_OK:
+            self._finish(status, done, length)
+
+    def step_to(self, t_end: float, dt: float, omega_top: float, hook_load: float, top_drive_torque: float,
+                block_velocity: float, start_time: float = 0.0) -> list:
+        """Advance until ``start_time + time`` is ``t_end`` (an FMU's doStep), inputs held.
+
+        The per-call path of an FMU: all four inputs given as floats, one compiled call
+        (:func:`drillstring.kernel.step_held`), no allocation but the returned list.  The
+        step is ``t_end - (start_time + time)`` long, so the clock ends exactly on a
+        master's communication point and does not drift; ``dt`` (> 0) is its length when
+        that is not > 0 (a step shorter than the clock's resolution).
+
+        Returns
+        -------
+        list of float
+            The outputs after the step in signals.OUTPUTS order, as :meth:`output_list`
+            gives them but with the flags (``stuck``, ``off_bottom``) as 0.0 / 1.0.
+
+        Raises
+        ------
+        ValueError, SimulationError
+            as :meth:`step`.
+        """
+        # one chained comparison (NaN fails it), the messages only when it fails
+        if not (-OMEGA_LIMIT <= omega_top <= OMEGA_LIMIT and self._hook_low <= hook_load <= self._hook_high
+                and -TORQUE_LIMIT <= top_drive_torque <= TORQUE_LIMIT
+                and -BLOCK_SPEED_LIMIT <= block_velocity <= BLOCK_SPEED_LIMIT and 0.0 < dt < math.inf) \
+                or self._failed:
+            self._refuse(dt, omega_top, hook_load, top_drive_torque, block_velocity)
+        status, done, length = self._step_compiled(*self._step_args, dt, t_end, start_time, omega_top, hook_load,
+                                                   top_drive_torque, block_velocity)
+        if status != kernel.STATUS_OK:
+            self._finish(status, done, length)
+        return self._out.tolist()
+
+    def _refuse(self, dt, w, hl, tq, bv) -> None:
+        """Raise for bad step inputs (all of them named) or a simulation that failed earlier."""
+        problems = self.check_inputs(w, hl, dt, tq, bv)
+        if problems:
+            raise ValueError("; ".join(problems))
         if self._failed:
             raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
-        u = self._u
-        u[0] = w
-        u[1] = hl
-        u[2] = tq
-        u[3] = bv
-        jump = w - self._omega_prev[0]
-        if jump != 0.0 and not self.torque_mode:
-            # the bit speed is continuous through a jump of the surface speed
-            n, nx = self._n, self._nx
-            self.z[n + 1 + nx:2 * n] -= self._top_projection * jump
-            self._omega_prev[0] = w
-        cached_dt, n_sub, h = self._substep_cache
-        if dt != cached_dt:
-            n_sub = kernel.substeps(float(dt), self.time_step)
-            h = dt / n_sub
-            self._substep_cache = (dt, n_sub, h)
+
+    def _finish(self, status: int, done: int, length: float) -> None:
+        """Finish a step of ``length`` s the compiled step stopped after ``done`` internal
+        steps (clock not moved): grow the history and go on, or fail."""
         t0 = self._time[0]
-        status, done = self._advance(self.z, self.theta, t0, h, n_sub, u, self.model, self.times, self.values,
-                                     self.meta, self.hint, self._info, self._work)
-        if status != kernel.STATUS_OK:
-            self._recover(status, t0, h, n_sub, done)
-        self._time[0] = t0 + dt
+        n_sub = kernel.substeps(length, self.time_step)
+        self._recover(status, t0, length / n_sub, n_sub, done)
+        self._time[0] = t0 + length
+        self._out[:] = self._info[_OUTPUT_INDEX_ARRAY]
 
     def _recover(self, status: int, t0: float, h: float, n_sub: int, done_total: int) -> None:
         """Finish a step the kernel stopped after ``done_total`` of its ``n_sub`` internal
@@ -358,6 +414,7 @@ class Simulator:
                                f"{self.params.simulation.max_delay:g} s)")
                 self.times, self.values, self.meta = buffer_grow(self.times, self.values, self.meta,
                                                                  2 * len(self.times))
+                self._bind()
             elif status != kernel.STATUS_OK:
                 self._fail(f"at t = {t0 + done_total * h:.6g} s: {kernel.STATUS_TEXT[status]}")
             if done_total >= n_sub:
@@ -428,6 +485,9 @@ class Simulator:
             "buffer_times": self.times.copy(), "buffer_values": self.values.copy(),
             "buffer_meta": self.meta.copy(), "buffer_hint": self.hint.copy(),
             "nominal": self._nominal.copy(),
+            # the first right-hand side the next step reuses (kernel.advance), so that a
+            # restored run takes the very arithmetic the uninterrupted one takes
+            "carry": self._work[[0, kernel.W_CARRY, kernel.W_CARRY_KEY]].copy(),
         }
 
     def set_state(self, state: dict) -> None:
@@ -465,6 +525,12 @@ class Simulator:
             if nominal.shape == self._nominal.shape and np.all(np.isfinite(nominal)):
                 self._nominal = nominal
         self._failed = ""   # a restored state is consistent: stepping may go on from it
+        self._bind()
+        carry = np.array(state.get("carry", ()), dtype=np.float64)
+        if carry.shape == (3, self._work.shape[1]) and np.all(np.isfinite(carry)):
+            self._work[[0, kernel.W_CARRY, kernel.W_CARRY_KEY]] = carry
+        else:
+            kernel.forget_carry(self._work)   # the next step computes its first right-hand side
 
 
 @dataclass

@@ -35,6 +35,7 @@ import math
 import os
 import sys
 import traceback
+from operator import itemgetter
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
@@ -46,6 +47,7 @@ from .variables import InitializationError, StepFailed, StepRefused, Var, same_v
 
 __all__ = ["PlumbedSlave", "Var", "InitializationError", "StepRefused", "StepFailed"]
 
+_INF = math.inf
 _FMU_TYPE = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}
 _STDERR_SWITCH = "DRILLSTRING_FMU_STDERR"
 
@@ -64,6 +66,8 @@ class PlumbedSlave(Fmi2Slave):
     fmi_variables: tuple[Var, ...] = ()
     bundled_packages: tuple[str, ...] = ()
     fixed_parameter_hint = "fmi2Reset and initialize again"
+    #: True: step_model gets the inputs as a list in input_names order, not a dict
+    inputs_as_list = False
     author = "drillstring project"
 
     #: pythonfmu CoSimulation capability flags forced in the modelDescription
@@ -88,10 +92,17 @@ class PlumbedSlave(Fmi2Slave):
         self._output_names = tuple(v.name for v in self._output_vars)
         self._output_casts = tuple((v.name, _CAST[v.type_name]) for v in self._output_vars)
         self._values = {v.name: v.start for v in self._params}
-        self._inputs = {v.name: _FALLBACK[v.type_name] for v in self._input_vars}
-        self._input_set = {v.name: False for v in self._input_vars}
+        # inputs by position (input_names order): the value set, whether it was set, and
+        # the value each holds now (set, or unset_input as last refreshed); the names of
+        # the inputs holding a non-finite Real
+        self._input_index = {name: k for k, name in enumerate(self._input_names)}
+        self._inputs = [_FALLBACK[v.type_name] for v in self._input_vars]
+        self._input_set = [False] * len(self._input_vars)
+        self._input_now = list(self._inputs)
+        self._nonfinite = set()
         self._outputs = {v.name: _FALLBACK[v.type_name] for v in self._output_vars}
         self._output_seq = None        # outputs as a list in _output_names order (the hot path)
+        self._outputs_stale = False    # _outputs is older than _output_seq
         self._phase = "instantiated"   # -> initialization -> initialized -> terminated
         self._t0 = 0.0                 # start time (fmi2SetupExperiment)
         self._time = 0.0               # the FMU's clock once initialized
@@ -106,6 +117,9 @@ class PlumbedSlave(Fmi2Slave):
                                    if v.causality == "output" and v.type_name == "real"}
         position = {name: k for k, name in enumerate(self._output_names)}
         self._real_output_pos = {vr: position[name] for vr, name in self._real_output_by_vr.items()}
+        self._real_input_slot = {vr: self._input_index[v.name] for vr, v in self._meta.items()
+                                 if v.causality == "input" and v.type_name == "real"}
+        self._pickers = {}             # tuple of valueReferences -> (itemgetter, one value?) of the outputs
         self._check_bundled_packages()
 
     # --- hooks a slave implements ------------------------------------------------------
@@ -147,8 +161,14 @@ class PlumbedSlave(Fmi2Slave):
         """
         raise NotImplementedError
 
-    def step_model(self, t: float, h: float, inputs: dict) -> dict:
+    def step_model(self, t: float, h: float, inputs: dict | list) -> dict | list:
         """Advance over [t, t + h] with ``inputs`` held; return the outputs at t + h.
+
+        ``inputs``: the values the inputs hold, a dict by name; a slave that sets
+        :attr:`inputs_as_list` gets them as a list in :attr:`input_names` order instead
+        (the per-step path; do not keep or change it).  The outputs: a dict by name, or a
+        list in output order whose Real entries are Python floats (the per-step path;
+        Booleans may be 0.0 / 1.0 there, they are cast when read).
 
         ``t`` and ``h`` are the master's ``currentCommunicationPoint`` (checked to be the
         FMU's time within 1e-9 max(1, |t|)) and ``communicationStepSize`` (finite, > 0);
@@ -173,7 +193,11 @@ class PlumbedSlave(Fmi2Slave):
         (``self._values`` still holds the old value)."""
 
     def unset_input(self, name: str):
-        """Value of an input the master never set (default: its declared start)."""
+        """Value of an input the master never set (default: its declared start).
+
+        Read again when initialization ends, after a tuned parameter and after a restored
+        state (:meth:`refresh_inputs`); a slave whose value changes at other times calls
+        :meth:`refresh_inputs` itself."""
         return self.declared_input_start(name)
 
     def declared_input_start(self, name: str):
@@ -190,16 +214,33 @@ class PlumbedSlave(Fmi2Slave):
         """True once the model is built (initialization succeeded)."""
         return self._ready
 
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the inputs, in the order of the list :meth:`step_model` gets."""
+        return self._input_names
+
     def input_value(self, name: str):
         """The value an input holds now (set by the master, or :meth:`unset_input`)."""
-        if self._input_set[name]:
-            return self._inputs[name]
+        k = self._input_index[name]
+        if self._input_set[k]:
+            return self._inputs[k]
         return self.unset_input(name)
 
     def input_values(self) -> dict:
-        """The values all inputs hold now."""
-        values, is_set = self._inputs, self._input_set
-        return {n: (values[n] if is_set[n] else self.unset_input(n)) for n in self._input_names}
+        """The values all inputs hold now, by name."""
+        return {n: self.input_value(n) for n in self._input_names}
+
+    def refresh_inputs(self) -> None:
+        """Read :meth:`unset_input` again for every input the master has not set (once the
+        model is built; the per-step list of the values inputs hold)."""
+        if self._ready:
+            now = [self._inputs[k] if self._input_set[k] else self.unset_input(n)
+                   for k, n in enumerate(self._input_names)]
+        else:  # before initialization (a restored early state): only the values set count
+            now = [self._inputs[k] if self._input_set[k] else 0.0 for k in range(len(self._input_names))]
+        self._input_now = now
+        self._nonfinite = {v.name for v, x in zip(self._input_vars, now)
+                           if v.type_name == "real" and not (isinstance(x, float) and math.isfinite(x))}
 
     def output_values(self) -> dict:
         outputs = self._current_outputs()
@@ -289,6 +330,7 @@ class PlumbedSlave(Fmi2Slave):
                     self._error(f"{name} = {value!r} refused (kept {self._values[name]!r}): {exc}")
                     return
                 self._values[name] = value
+                self.refresh_inputs()
             elif not same_value(value, self._values[name]):
                 self._error(f"{name} is a fixed parameter: it cannot change after initialization "
                             f"(kept {self._values[name]!r}, ignored {value!r}); {self.fixed_parameter_hint}")
@@ -296,29 +338,37 @@ class PlumbedSlave(Fmi2Slave):
             if kind == "real" and not math.isfinite(value):
                 self._error(f"input {name} = {value!r} is not finite: the next doStep will be "
                             f"refused until a finite value is set")
+            k = self._input_index[name]
             before_init = self._phase in ("instantiated", "initialization")
-            if before_init and not self._input_set[name] and same_value(value, self.declared_input_start(name)):
+            if before_init and not self._input_set[k] and same_value(value, self.declared_input_start(name)):
                 # a master applying every start value: not an override
                 return
-            self._inputs[name] = value
-            self._input_set[name] = True
+            self._inputs[k] = self._input_now[k] = value
+            self._input_set[k] = True
+            if kind == "real" and not math.isfinite(value):
+                self._nonfinite.add(name)
+            else:
+                self._nonfinite.discard(name)
         else:
             self._error(f"{name} is an output: it cannot be set (value {value!r} ignored)")
 
     def _set(self, kind, vrs, values):
         for vr, value in zip(vrs, values):
-            try:
-                if vr not in self._meta:
-                    self._error(f"set{kind.capitalize()}: no variable with valueReference {vr}")
-                    continue
-                self._set_value(vr, kind, value)
-            except Exception:  # noqa: BLE001
-                self._crash(f"set{kind.capitalize()}(valueReference {vr})")
+            self._set_one(kind, vr, value)
+
+    def _set_one(self, kind, vr, value) -> None:
+        try:
+            if vr not in self._meta:
+                self._error(f"set{kind.capitalize()}: no variable with valueReference {vr}")
+                return
+            self._set_value(vr, kind, value)
+        except Exception:  # noqa: BLE001
+            self._crash(f"set{kind.capitalize()}(valueReference {vr})")
 
     def _get(self, kind, vrs):
         if self._ready and kind == "real":
-            # the hot path (every step): outputs after initialization, read straight from
-            # their store; anything else takes the checked path below
+            # outputs after initialization, read straight from their store; anything else
+            # takes the checked path below
             try:
                 seq = self._output_seq
                 if seq is not None:
@@ -345,7 +395,21 @@ class PlumbedSlave(Fmi2Slave):
         return out
 
     def set_real(self, vrs, values):
-        self._set("real", vrs, values)
+        # the hot path (every step): a finite float for a Real input once initialized goes
+        # straight to its slot; anything else takes the checked path of _set_value
+        try:
+            fast = self._phase == "initialized" and not self._nonfinite
+            slots, inputs, now, is_set = self._real_input_slot, self._inputs, self._input_now, self._input_set
+            for vr, value in zip(vrs, values):
+                k = slots.get(vr, -1) if fast else -1
+                if k >= 0 and type(value) is float and value - value == 0.0:
+                    inputs[k] = now[k] = value
+                    is_set[k] = True
+                else:
+                    self._set_one("real", vr, value)
+                    fast = fast and not self._nonfinite
+        except Exception:  # noqa: BLE001
+            self._crash("setReal")
 
     def set_integer(self, vrs, values):
         self._set("integer", vrs, values)
@@ -357,7 +421,30 @@ class PlumbedSlave(Fmi2Slave):
         self._set("string", vrs, values)
 
     def get_real(self, vrs):
+        # the hot path (every step): Real outputs of a step's list, picked by one
+        # itemgetter per request (cached); anything else takes the checked path of _get
+        seq = self._output_seq
+        if seq is not None:
+            try:
+                key = tuple(vrs)
+                picker = self._pickers.get(key)
+                if picker is None:
+                    picker = self._picker(key)
+                if picker is not False:
+                    pick, single = picker
+                    return [pick(seq)] if single else list(pick(seq))
+            except Exception:  # noqa: BLE001
+                pass
         return self._get("real", vrs)
+
+    def _picker(self, key: tuple):
+        """(itemgetter, one value?) of the Real outputs ``key``, or False if one is not."""
+        pos = self._real_output_pos
+        picker = (itemgetter(*[pos[vr] for vr in key]), len(key) == 1) \
+            if key and all(vr in pos for vr in key) else False
+        if len(self._pickers) < 64:
+            self._pickers[key] = picker
+        return picker
 
     def get_integer(self, vrs):
         return self._get("integer", vrs)
@@ -409,16 +496,16 @@ class PlumbedSlave(Fmi2Slave):
                 return
             self._ready = True
             self._store_outputs(outputs)
+            self.refresh_inputs()
         except Exception:  # noqa: BLE001
             self._init_error = "unexpected error (see the log)"
             self._crash("fmi2ExitInitializationMode")
 
     def _current_outputs(self) -> dict:
         """The outputs as a dict (built from the list a step stored, when it stored one)."""
-        seq = self._output_seq
-        if seq is not None:
-            self._outputs = dict(zip(self._output_names, seq))
-            self._output_seq = None
+        if self._outputs_stale:
+            self._outputs = dict(zip(self._output_names, self._output_seq))
+            self._outputs_stale = False
         return self._outputs
 
     def _store_outputs(self, values) -> None:
@@ -428,34 +515,26 @@ class PlumbedSlave(Fmi2Slave):
             if len(values) != len(self._output_names):
                 raise StepFailed(f"the model gave {len(values)} outputs, expected {len(self._output_names)}")
             self._output_seq = values
+            self._outputs_stale = True
             return
         self._output_seq = None
+        self._outputs_stale = False
         self._outputs = {name: values[name] for name in self._output_names}
 
     def do_step(self, current_time, step_size):
-        try:
-            return self._do_step(current_time, step_size)
-        except Exception:  # noqa: BLE001
-            self._failure = "unexpected error in doStep (see the log)"
-            self._crash("fmi2DoStep")
-            return False
-
-    def _do_step(self, current_time, step_size) -> bool:
-        now = self._time
         # the hot path: one condition for a well-formed step of a ready model (NaN and inf
         # fail every comparison), the messages only when it is not
-        if not (self._ready and self._failure is None and self._phase != "terminated"
-                and 0.0 < step_size < math.inf and abs(current_time - now) <= 1e-9 * max(1.0, abs(now))):
-            return self._refuse_step(current_time, step_size)
-        inputs = self.input_values()
-        for name in self._real_inputs:
-            value = inputs[name]
-            if value - value != 0.0:   # NaN or inf
-                bad = [f"{n} = {inputs[n]!r}" for n in self._real_inputs if not math.isfinite(inputs[n])]
-                self._error(f"doStep refused: non-finite input(s) {', '.join(bad)}", Fmi2Status.discard)
-                return False
         try:
+            now = self._time
+            tolerance = 1e-9 * (now if now > 1.0 else (-now if now < -1.0 else 1.0))   # 1e-9 max(1, |now|)
+            if not (self._ready and self._failure is None and not self._nonfinite and self._phase != "terminated"
+                    and 0.0 < step_size < _INF and -tolerance <= current_time - now <= tolerance):
+                return self._refuse_step(current_time, step_size)
+            inputs = self._input_now if self.inputs_as_list else dict(zip(self._input_names, self._input_now))
             outputs = self.step_model(current_time, step_size, inputs)
+            self._time = current_time + step_size  # the master's next communication point
+            self._store_outputs(outputs)
+            return True
         except StepRefused as exc:
             self._error(f"doStep refused: {exc}", Fmi2Status.discard)
             return False
@@ -463,9 +542,10 @@ class PlumbedSlave(Fmi2Slave):
             self._failure = str(exc)
             self._error(f"doStep from t = {current_time!r} s failed: {exc}")
             return False
-        self._time = current_time + step_size  # the master's next communication point
-        self._store_outputs(outputs)
-        return True
+        except Exception:  # noqa: BLE001
+            self._failure = "unexpected error in doStep (see the log)"
+            self._crash("fmi2DoStep")
+            return False
 
     def _refuse_step(self, current_time, step_size) -> bool:
         """Log why a doStep cannot run (the checks of the hot path, one by one); False."""
@@ -486,6 +566,10 @@ class PlumbedSlave(Fmi2Slave):
             self._error(f"doStep refused: communicationStepSize = {step_size!r} must be a finite "
                         "number > 0", Fmi2Status.discard)
             return False
+        if self._nonfinite:
+            bad = [f"{n} = {self._input_now[k]!r}" for k, n in enumerate(self._input_names) if n in self._nonfinite]
+            self._error(f"doStep refused: non-finite input(s) {', '.join(bad)}", Fmi2Status.discard)
+            return False
         now = self._time
         self._error(f"doStep refused: currentCommunicationPoint = {current_time!r} s is not the "
                     f"FMU's time {now!r} s (steps must follow each other; use "
@@ -503,7 +587,8 @@ class PlumbedSlave(Fmi2Slave):
         try:
             meta = {
                 "values": dict(self._values),
-                "inputs": dict(self._inputs), "input_set": dict(self._input_set),
+                "inputs": dict(zip(self._input_names, self._inputs)),
+                "input_set": dict(zip(self._input_names, self._input_set)),
                 "outputs": {n: cast(o[n]) for o in (self._current_outputs(),) for n, cast in self._output_casts},
                 "phase": self._phase, "t0": self._t0, "time": self._time,
                 "init_error": self._init_error, "failure": self._failure, "ready": self._ready,
@@ -542,15 +627,17 @@ class PlumbedSlave(Fmi2Slave):
         else:
             self.drop_model()
         self._ready = bool(meta["ready"])
-        self._inputs = {v.name: _CAST[v.type_name](meta["inputs"][v.name]) for v in self._input_vars}
-        self._input_set = {v.name: bool(meta["input_set"][v.name]) for v in self._input_vars}
+        self._inputs = [_CAST[v.type_name](meta["inputs"][v.name]) for v in self._input_vars]
+        self._input_set = [bool(meta["input_set"][v.name]) for v in self._input_vars]
         self._outputs = {v.name: _CAST[v.type_name](meta["outputs"][v.name]) for v in self._output_vars}
         self._output_seq = None
+        self._outputs_stale = False
         self._phase = str(meta["phase"])
         self._t0 = float(meta["t0"])
         self._time = float(meta["time"])
         self._init_error = meta["init_error"]
         self._failure = meta["failure"]
+        self.refresh_inputs()
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
