@@ -126,8 +126,8 @@ def main() -> None:
           f"pow path (n_f = 0.7) {law_pow * ns:5.0f} ns")
     one_ms = calls(1e-3, 3000)
     print(f"Simulator.step(1 ms) : {one_ms * 1e6:7.1f} us per call, of which about "
-          f"{(one_ms - t_step) * 1e6:4.1f} us besides its one integrator step (the call's first "
-          f"right-hand side, argument unboxing, Python)")
+          f"{(one_ms - t_step) * 1e6:4.1f} us besides its one integrator step (argument unboxing, "
+          f"input checks, Python; the step's first right-hand side is carried from the step before)")
     print(f"Simulator.step(50 ms): {calls(0.05, 100) * 1e6:7.1f} us per call (50 steps from the same state)")
 
 if __name__ == "__main__":
