@@ -84,3 +84,36 @@ def test_a_mean_point_without_cutting_holds_the_last_margin():
     for k in range(101, 161):
         mon.add(k * 0.05, 20.0, 44e3)              # drilling again: a new margin
     assert mon.unavailable == "" and mon.margin != drilling and math.isfinite(mon.margin.growth_rate)
+
+
+def _direct_window_mean(t, y, t_end, window):
+    """Trapezoid mean of the samples over [t_end - window, t_end], interpolated at the start."""
+    start = max(t[0], t_end - window)
+    inside = t > start
+    tt = np.concatenate([[start], t[inside]])
+    yy = np.concatenate([[np.interp(start, t, y)], y[inside]])
+    return float(np.sum(0.5 * np.diff(tt) * (yy[1:] + yy[:-1]))) / (tt[-1] - tt[0])
+
+
+def test_running_integrals_give_the_window_means_of_the_samples():
+    """The window means come from running integrals (the cost of a refresh does not grow
+    with the samples in the window): they equal the trapezoid over the window's samples."""
+    rng = np.random.default_rng(7)
+    mon = MarginMonitor(_params(**{"stability.update_interval": 3600.0, "stability.window": 1.3}))
+    t = np.cumsum(rng.uniform(0.001, 0.02, 3000))
+    speed = 20.0 + 5.0 * np.sin(3.0 * t) + rng.normal(0.0, 0.5, t.size)
+    wob = 44e3 + 4e3 * np.cos(2.0 * t) + rng.normal(0.0, 300.0, t.size)
+    for k in range(t.size):
+        mon.add(t[k], speed[k], wob[k])
+        if k in (0, 1, 10, 500, 2999):
+            seen = slice(0, k + 1)
+            expect = ((speed[0], wob[0]) if k == 0 else
+                      (_direct_window_mean(t[seen], speed[seen], t[k], 1.3),
+                       _direct_window_mean(t[seen], wob[seen], t[k], 1.3)))
+            np.testing.assert_allclose(mon.means(), expect, rtol=1e-11)
+    # a state of (t, speed, wob) samples only (no integrals) gives the same means
+    state = mon.get_state()
+    state["samples"] = [s[:3] for s in state["samples"]]
+    other = MarginMonitor(_params(**{"stability.update_interval": 3600.0, "stability.window": 1.3}))
+    other.set_state(state)
+    np.testing.assert_allclose(other.means(), mon.means(), rtol=1e-12)

@@ -2,7 +2,7 @@
 
 :class:`MarginMonitor` is what ``drillstring.fmu`` runs behind its outputs ``growth_rate``
 and ``linearly_stable``.  It keeps the time-weighted means of the surface speed and the
-weight on bit over the last ``stability.window`` seconds (trapezoidal, over the samples it
+weight on bit over the last ``stability.window`` seconds (trapezoidal running integrals of the samples it
 is given at communication points) and, every ``stability.update_interval`` seconds,
 evaluates the dominant root of the linearisation at that mean point exactly as the
 chart does (:func:`drillstring_stability.analyze_point`, top boundary
@@ -63,7 +63,9 @@ class MarginMonitor:
         self.window = params.stability.window
         self.interval = params.stability.update_interval
         self.p = p
-        self._samples: deque = deque()     # (t, speed, wob)
+        # (t, speed, wob, integral of speed, integral of wob): the integrals (trapezoid) from
+        # the first sample on, so that a window mean costs the same whatever it holds
+        self._samples: deque = deque()
         self._next = t0 + self.interval
         self.refreshes = 0
         self.unavailable = ""              # why the last refresh had no root ("": it had one)
@@ -76,9 +78,11 @@ class MarginMonitor:
         """Record the sample at time ``t``; refresh the margin when due. Returns True if refreshed."""
         if self.interval <= 0.0:
             return False          # off: the initial margin stays, no window to keep
-        self._samples.append((float(t), float(surface_speed), float(wob)))
-        while len(self._samples) > 2 and self._samples[1][0] <= t - self.window:
-            self._samples.popleft()
+        t = float(t)
+        self._append(t, float(surface_speed), float(wob))
+        samples = self._samples
+        while len(samples) > 2 and samples[1][0] <= t - self.window:
+            samples.popleft()
         if self.interval <= 0.0 or t < self._next - 1e-12:
             return False
         while self._next <= t + 1e-12:
@@ -93,28 +97,34 @@ class MarginMonitor:
         self.refreshes += 1
         return True
 
+    def _append(self, t: float, speed: float, force: float) -> None:
+        samples = self._samples
+        if samples:
+            ta, wa, fa, area_w, area_f = samples[-1]
+            samples.append((t, speed, force, area_w + 0.5 * (t - ta) * (wa + speed),
+                            area_f + 0.5 * (t - ta) * (fa + force)))
+        else:
+            samples.append((t, speed, force, 0.0, 0.0))
+
     def means(self) -> tuple[float, float]:
-        """Time-weighted means (trapezoid) of surface speed and WOB over the window."""
-        samples = list(self._samples)
+        """Time-weighted means (trapezoid) of surface speed and WOB over the window: the
+        integrals' difference from the window's start (interpolated in the first segment)
+        to the last sample, over the time between."""
+        samples = self._samples
+        t_end, w_end, f_end, area_w_end, area_f_end = samples[-1]
         if len(samples) == 1:
-            return samples[0][1], samples[0][2]
-        t_end = samples[-1][0]
-        start = max(samples[0][0], t_end - self.window)
-        area_w = area_f = span = 0.0
-        for (ta, wa, fa), (tb, wb, fb) in zip(samples[:-1], samples[1:]):
-            lo = max(ta, start)
-            if tb <= lo:
-                continue
-            # linear interpolation of the sample pair clipped to [start, t_end]
-            x = (lo - ta) / (tb - ta)
-            w_lo, f_lo = wa + x * (wb - wa), fa + x * (fb - fa)
-            h = tb - lo
-            area_w += 0.5 * h * (w_lo + wb)
-            area_f += 0.5 * h * (f_lo + fb)
-            span += h
+            return w_end, f_end
+        ta, wa, fa, area_wa, area_fa = samples[0]
+        tb, wb, fb = samples[1][:3]
+        start = max(ta, t_end - self.window)
+        span = t_end - start
         if span <= 0.0:
-            return samples[-1][1], samples[-1][2]
-        return area_w / span, area_f / span
+            return w_end, f_end
+        # the part of the first segment before the window's start (linear interpolation)
+        x = (start - ta) / (tb - ta) if tb > ta else 0.0
+        head_w = 0.5 * (start - ta) * (wa + (wa + x * (wb - wa)))
+        head_f = 0.5 * (start - ta) * (fa + (fa + x * (fb - fa)))
+        return (area_w_end - area_wa - head_w) / span, (area_f_end - area_fa - head_f) / span
 
     def get_state(self) -> dict:
         m = self.margin
@@ -122,7 +132,13 @@ class MarginMonitor:
                 "margin": [m.omega, m.wob, m.growth_rate, m.stable, m.status]}
 
     def set_state(self, state: dict) -> None:
-        self._samples = deque(tuple(float(v) for v in s) for s in state["samples"])
+        samples = [tuple(float(v) for v in s) for s in state["samples"]]
+        if any(len(s) != 5 for s in samples):     # (t, speed, wob) only: integrate them again
+            self._samples = deque()
+            for t, speed, force, *_ in samples:
+                self._append(t, speed, force)
+        else:
+            self._samples = deque(samples)
         self._next = float(state["next"])
         self.refreshes = int(state["refreshes"])
         o, w, g, st, status = state["margin"]
