@@ -5,7 +5,7 @@
     python build/build_controllers.py --dest DIR pi      # some laws, elsewhere
 
 Each FMU is the law's slave script ``fmu_src/rig_<law>_fmu.py`` (model identifier
-``Rig<Law>``) with the ``fmi_plumbing`` and ``rig_control`` packages as project files
+``Rig<Law>``) with the ``fmi_plumbing``, ``rig_control`` and ``value_ranges`` packages as project files
 (``rig_control/tuning.py``, host-side code that imports drillstring and numpy, is left
 out: the laws are plain Python, so a controller FMU needs no package beyond Python's
 standard library and the pythonfmu it embeds).  Each build is checked with
@@ -35,7 +35,7 @@ CONTROLLERS = {
 #: computes its stability chart from the string's schema when initialization ends
 ADVISORS = {"advisor": ("rig_advisor_fmu", "RigAdvisor")}
 ALL_FMUS = {**CONTROLLERS, **ADVISORS}
-PACKAGES = ("fmi_plumbing", "rig_control")
+PACKAGES = ("fmi_plumbing", "rig_control", "value_ranges")
 #: more packages (source folder) a controller FMU ships: the advisor computes the chart
 EXTRA_PACKAGES = {"advisor": {"drillstring": ROOT / "fmu_src" / "drillstring",
                               "drillstring_stability": ROOT / "stability" / "drillstring_stability"}}

@@ -7,8 +7,9 @@
 
 Steps:
 
-1. stage ``fmu_src/drillstring_fmu.py``, the ``drillstring`` package and the shared
-   ``fmi_plumbing`` package (both without ``__pycache__``) and
+1. stage ``fmu_src/drillstring_fmu.py``, the ``drillstring`` package, the shared
+   ``fmi_plumbing`` and ``value_ranges`` packages, ``drillstring_stability`` (all
+   without ``__pycache__``) and
    ``build/fmu_requirements.txt`` (as ``requirements.txt``) in a temporary directory;
 2. warm numba's cache: a subprocess whose ``sys.path`` starts with the staged copy
    runs the slave through a short life cycle (initialization, steps, FMU state), so
@@ -40,6 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SLAVE = ROOT / "fmu_src" / "drillstring_fmu.py"
 PACKAGE = ROOT / "fmu_src" / "drillstring"
 PLUMBING = ROOT / "fmu_src" / "fmi_plumbing"
+VALUE_RANGES = ROOT / "fmu_src" / "value_ranges"             # the schema's checks (drillstring.params)
 STABILITY = ROOT / "stability" / "drillstring_stability"   # margin outputs (growth_rate)
 REQUIREMENTS = Path(__file__).resolve().with_name("fmu_requirements.txt")
 DOC = ROOT / "docs" / "fmu.md"
@@ -135,6 +137,7 @@ def _clean_env(pythonpath: Path | None) -> dict:
 def stage_sources(stage: Path, package: Path, slave: Path) -> None:
     shutil.copytree(package, stage / "drillstring", ignore=_IGNORE)
     shutil.copytree(PLUMBING, stage / "fmi_plumbing", ignore=_IGNORE)
+    shutil.copytree(VALUE_RANGES, stage / "value_ranges", ignore=_IGNORE)
     shutil.copytree(STABILITY, stage / "drillstring_stability", ignore=_IGNORE)
     shutil.copy2(slave, stage / slave.name)
     shutil.copy2(REQUIREMENTS, stage / "requirements.txt")
@@ -211,8 +214,8 @@ def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_
         # build in this process with the staged (warmed) package imported first, so that
         # the builder's instantiation of the slave loads the staged copy and its cache
         def forget_staged_modules():
-            for name in [m for m in sys.modules if m.split(".")[0] in ("drillstring", "fmi_plumbing", "drillstring_stability")
-                         or m == "drillstring_fmu"]:
+            staged = ("drillstring", "fmi_plumbing", "drillstring_stability", "value_ranges")
+            for name in [m for m in sys.modules if m.split(".")[0] in staged or m == "drillstring_fmu"]:
                 del sys.modules[name]
 
         forget_staged_modules()
@@ -230,6 +233,7 @@ def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_
             if dest.exists():
                 dest.unlink()
             project = [stage / "drillstring", stage / "fmi_plumbing", stage / "drillstring_stability",
+                       stage / "value_ranges",
                        stage / "requirements.txt",
                        stage / BUILD_INFO_NAME]
             FmuBuilder.build_FMU(stage / slave.name, dest=dest, project_files=project,

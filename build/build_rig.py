@@ -33,7 +33,7 @@ def _run(script: Path, *args) -> None:
 
 
 #: sources each FMU is built from: an FMU older than any of them is rebuilt
-_STRING_SOURCES = ("fmu_src/drillstring", "fmu_src/fmi_plumbing", "fmu_src/drillstring_fmu.py",
+_STRING_SOURCES = ("fmu_src/drillstring", "fmu_src/fmi_plumbing", "fmu_src/value_ranges", "fmu_src/drillstring_fmu.py",
                    "stability/drillstring_stability", "build/build_fmu.py")
 _CONTROLLER_SOURCES = ("fmu_src/rig_control", "fmu_src/fmi_plumbing", "fmu_src", "build/build_controllers.py")
 

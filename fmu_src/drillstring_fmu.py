@@ -90,7 +90,7 @@ class DrillString(PlumbedSlave):
     fmu_name = "drillstring.fmu"
     fmi_variables = VARIABLES
     inputs_as_list = True            # step_model unpacks them in INPUT_NAMES order
-    bundled_packages = ("drillstring", "drillstring_stability")
+    bundled_packages = ("drillstring", "drillstring_stability", "value_ranges")
     fixed_parameter_hint = (f"change the run through the inputs ({', '.join(INPUT_NAMES)}), or fmi2Reset "
                             "and initialize again")
 

@@ -29,7 +29,7 @@ class RigAdvisor(ControlLawSlave):
 
     law = Advisor
     fmu_name = "rig_advisor.fmu"
-    bundled_packages = ("rig_control", "drillstring", "drillstring_stability")
+    bundled_packages = ("rig_control", "drillstring", "drillstring_stability", "value_ranges")
 
     def _new_law(self):
         from drillstring import DrillStringParams, ParameterError

@@ -200,7 +200,7 @@ UNITS = {law: Unit(law, case["fmu"]) for law, case in SPEC["cases"].items()}
 
 def done(result):
     mods = {}
-    for name in ("rig_control", "fmi_plumbing"):
+    for name in ("rig_control", "fmi_plumbing", "value_ranges"):
         mod = sys.modules.get(name)
         mods[name] = os.path.abspath(mod.__file__) if mod is not None else None
     result["modules"] = mods

@@ -268,6 +268,7 @@ def test_fmu_bundles_package_requirements_and_no_bytecode(fmu_path):
         req = zf.read("resources/requirements.txt").decode()
     assert "resources/drillstring/__init__.py" in names
     assert "resources/drillstring/simulator.py" in names
+    assert "resources/value_ranges/__init__.py" in names   # the schema's checks (drillstring.params)
     assert "resources/drillstring_fmu.py" in names
     assert not [n for n in names if n.endswith((".pyc", ".pyo"))]
     pkgs = {line.split(">")[0].split("=")[0].split("<")[0].strip().lower()

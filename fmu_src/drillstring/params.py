@@ -17,11 +17,12 @@ The TOML layout is the dotted schema path: group tables with keys, e.g.::
 from __future__ import annotations
 
 import difflib
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping
+
+from value_ranges import ValueRange   # the check and its message, shared with rig_control
 
 __all__ = ["Field", "Group", "SCHEMA", "FIELDS", "DrillStringParams", "ParameterError"]
 
@@ -36,7 +37,7 @@ class ParameterError(ValueError):
 
 
 @dataclass(frozen=True)
-class Field:
+class Field(ValueRange):
     """One parameter: name inside its group, SI unit, default and allowed range.
 
     ``low``/``high`` bound the value (``None``: unbounded); ``low_open``/``high_open``
@@ -63,37 +64,10 @@ class Field:
     def path(self) -> str:
         return f"{self.group}.{self.name}"
 
-    def range_text(self) -> str:
-        if self.kind is bool:
-            return "true or false"
-        if self.kind is str:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        lo = "-inf" if self.low is None else f"{self.low:g}"
-        hi = "inf" if self.high is None else f"{self.high:g}"
-        left = "(" if (self.low_open or self.low is None) else "["
-        right = ")" if (self.high_open or self.high is None) else "]"
-        what = "an integer" if self.kind is int else "a finite number"
-        return f"{what} in {left}{lo}, {hi}{right}"
-
     def check(self, value: Any) -> str | None:
-        """Return a problem message for ``value``, or None when it is allowed."""
-        unit = f" {self.unit}" if self.unit not in ("", "1") else ""
-        head = f"{self.path} = {value!r}{unit}"
-        if self.kind is bool:
-            return None if isinstance(value, bool) else f"{head}: must be true or false"
-        if self.kind is str:
-            return None if value in self.choices else f"{head}: must be {self.range_text()}"
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"{head}: must be {self.range_text()}"
-        if self.kind is int and (not float(value).is_integer()):
-            return f"{head}: must be {self.range_text()}"
-        if not math.isfinite(value):
-            return f"{head}: must be {self.range_text()} (got a non-finite number)"
-        too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
-        too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
-        if too_low or too_high:
-            return f"{head}: allowed is {self.range_text()}{unit}"
-        return None
+        """Return a problem message for ``value`` (naming the parameter, the value, its
+        unit and the allowed range), or None when it is allowed."""
+        return self.value_problem(self.path, value)
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ class ControlLawSlave(PlumbedSlave):
     """Base of the controller slaves: set ``law`` (a ControlLaw class) and ``fmu_name``."""
 
     law = None
-    bundled_packages = ("rig_control",)
+    bundled_packages = ("rig_control", "value_ranges")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
 
     def __init_subclass__(cls, **kwargs):

@@ -27,15 +27,13 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Mapping
 
+from value_ranges import ValueRange, unit_text   # the check and its message, shared with drillstring.params
+
 __all__ = ["Port", "Setting", "ControlSettingError", "ControlInputError", "ControlLaw",
            "STATE_FORMAT"]
 
 #: Version tag of the dictionaries returned by :meth:`ControlLaw.get_state`.
 STATE_FORMAT = 1
-
-
-def _unit_text(unit: str) -> str:
-    return f" {unit}" if unit not in ("", "1") else ""
 
 
 @dataclass(frozen=True)
@@ -64,7 +62,7 @@ class Port:
 
     def check(self, law: str, value: Any) -> str | None:
         """Return a problem message for the input ``value``, or None when it is allowed."""
-        head = f"{law}: input {self.name} = {value!r}{_unit_text(self.unit)}"
+        head = f"{law}: input {self.name} = {value!r}{unit_text(self.unit)}"
         if self.kind is bool:
             return None if isinstance(value, bool) else f"{head}: must be true or false"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -75,7 +73,7 @@ class Port:
 
 
 @dataclass(frozen=True)
-class Setting:
+class Setting(ValueRange):
     """A fixed parameter of a law.
 
     ``low``/``high`` bound a number (``None``: unbounded); ``low_open``/``high_open``
@@ -95,42 +93,9 @@ class Setting:
     kind: type = float
     choices: tuple[str, ...] = ()
 
-    def range_text(self) -> str:
-        """The allowed values in words, e.g. ``a finite number in (0, inf)``."""
-        if self.kind is bool:
-            return "true or false"
-        if self.kind is str:
-            return ("one of " + ", ".join(repr(c) for c in self.choices)) if self.choices else "a string"
-        lo = "-inf" if self.low is None else f"{self.low:g}"
-        hi = "inf" if self.high is None else f"{self.high:g}"
-        left = "(" if (self.low_open or self.low is None) else "["
-        right = ")" if (self.high_open or self.high is None) else "]"
-        what = "an integer" if self.kind is int else "a finite number"
-        return f"{what} in {left}{lo}, {hi}{right}"
-
     def check(self, law: str, value: Any) -> str | None:
         """Return a problem message naming law, setting, value, unit and range, or None."""
-        unit = _unit_text(self.unit)
-        head = f"{law}.{self.name} = {value!r}{unit}"
-        if self.kind is bool:
-            return None if isinstance(value, bool) else f"{head}: must be true or false"
-        if self.kind is str:
-            if not isinstance(value, str):
-                return f"{head}: must be {self.range_text()}"
-            if self.choices and value not in self.choices:
-                return f"{head}: must be {self.range_text()}"
-            return None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"{head}: must be {self.range_text()}"
-        if not math.isfinite(value):
-            return f"{head}: must be {self.range_text()} (got a non-finite number)"
-        if self.kind is int and not float(value).is_integer():
-            return f"{head}: must be {self.range_text()}"
-        too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
-        too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
-        if too_low or too_high:
-            return f"{head}: allowed is {self.range_text()}{unit}"
-        return None
+        return self.value_problem(f"{law}.{self.name}", value)
 
 
 class ControlSettingError(ValueError):
