@@ -1,6 +1,6 @@
 """Per-step cost of drillstring.fmu under FMPy at a 1 ms communication step, beside a trivial FMU.
 
-    python benchmarks/bench_fmu_step.py [drillstring.fmu] [--seconds 10]
+    python benchmarks/bench_fmu_step.py [drillstring.fmu] [--seconds 10] [--repeats 3] [--cpu N]
 
 One FMPy ``FMU2Slave`` loop of setReal(top_drive_torque or omega_top) + doStep + getReal
 (all Real outputs) per communication step, in one process:
@@ -25,6 +25,7 @@ Prints microseconds per round and real-time factors; ratios against the trivial 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
@@ -174,7 +175,12 @@ def main(argv=None) -> None:
     ap.add_argument("--step", type=float, default=1e-3)
     ap.add_argument("--repeats", type=int, default=3,
                     help="runs of each round loop: the best is the code's cost, the spread the machine's noise")
+    ap.add_argument("--cpu", type=int, default=None,
+                    help="pin the process to this CPU (os.sched_setaffinity): steadier figures on a shared "
+                         "machine, where moves between cores cost a round up to a third more")
     a = ap.parse_args(argv)
+    if a.cpu is not None:
+        os.sched_setaffinity(0, {a.cpu})
     h = a.step
     fmu = Path(a.fmu)
     n_out = real_outputs(fmu)
