@@ -82,6 +82,12 @@ TORQUE_OUTPUT = (
     Port("top_drive_torque", "N.m", "Motor torque command of the top drive (after the gearbox), "
          "clipped to +-torque_limit"),
 )
+#: the settings every speed controller of the top drive has (pi, soft_speed, z_torque)
+TORQUE_LIMIT = Setting("torque_limit", "N.m", 40e3, "Motor torque limit (top_drive.torque_limit)",
+                       low=0.0, low_open=True)
+INITIAL_TORQUE = Setting("initial_torque", "N.m", 4406.8, "Torque command before the first step (default: "
+                         "the steady surface torque at the schema defaults, a bumpless start); must be "
+                         "within +-torque_limit and needs ki > 0 unless it is 0")
 
 
 class PISpeedController(ControlLaw):
@@ -101,11 +107,8 @@ class PISpeedController(ControlLaw):
         Setting("kp", "N.m.s/rad", 145e3, "Proportional gain (stiff: 50 s^-1 x top-drive inertia "
                 "2900 kg.m2, 480 x the pipe's torsional impedance at the schema defaults)", low=0.0),
         Setting("ki", "N.m/rad", 725e3, "Integral gain (stiff: 5 s^-1 x kp)", low=0.0),
-        Setting("torque_limit", "N.m", 40e3, "Motor torque limit (top_drive.torque_limit)",
-                low=0.0, low_open=True),
-        Setting("initial_torque", "N.m", 4406.8, "Torque command before the first step (default: the "
-                "steady surface torque at the schema defaults, a bumpless start); must be within "
-                "+-torque_limit and needs ki > 0 unless it is 0"),
+        TORQUE_LIMIT,
+        INITIAL_TORQUE,
     )
     state_names = ("integral", "torque")
 

@@ -25,7 +25,7 @@ The law itself only needs ``kp``, ``ki`` and ``torque_limit``.
 from __future__ import annotations
 
 from .base import Setting
-from .pi import PISpeedController
+from .pi import INITIAL_TORQUE, TORQUE_LIMIT, PISpeedController
 
 __all__ = ["SoftSpeedController"]
 
@@ -48,9 +48,6 @@ class SoftSpeedController(PISpeedController):
                 "optimum)", low=0.0),
         Setting("ki", "N.m/rad", 18075.0, "Integral gain w_s^2 J_td (w_s the stick-slip frequency, "
                 "J_td the top-drive inertia)", low=0.0),
-        Setting("torque_limit", "N.m", 40e3, "Motor torque limit (top_drive.torque_limit)",
-                low=0.0, low_open=True),
-        Setting("initial_torque", "N.m", 4406.8, "Torque command before the first step (default: the "
-                "steady surface torque at the schema defaults, a bumpless start); must be within "
-                "+-torque_limit and needs ki > 0 unless it is 0"),
+        TORQUE_LIMIT,
+        INITIAL_TORQUE,
     )

@@ -30,7 +30,7 @@ import math
 from typing import Any, Mapping
 
 from .base import ControlLaw, Port, Setting
-from .pi import SPEED_PORTS, TORQUE_OUTPUT, PISpeedController, pi_update
+from .pi import INITIAL_TORQUE, SPEED_PORTS, TORQUE_LIMIT, TORQUE_OUTPUT, PISpeedController, pi_update
 
 __all__ = ["ZTorqueController"]
 
@@ -50,8 +50,7 @@ class ZTorqueController(ControlLaw):
         Setting("kp", "N.m.s/rad", 30237.6, "Proportional gain of the stiff inner speed loop "
                 "(100 Z at the schema defaults)", low=0.0),
         Setting("ki", "N.m/rad", 14.5e3, "Integral gain of the inner loop (5 s^-2 x 2900 kg.m2)", low=0.0),
-        Setting("torque_limit", "N.m", 40e3, "Motor torque limit (top_drive.torque_limit)",
-                low=0.0, low_open=True),
+        TORQUE_LIMIT,
         Setting("impedance", "N.m.s/rad", 302.4, "Torsional impedance Z = J_p sqrt(G rho) of the drill "
                 "pipe (the feedback gain is 1/Z)", low=0.0, low_open=True),
         Setting("highpass_time", "s", 10.0, "Time constant tau_hp of the slow mean torque removed from "
@@ -62,9 +61,7 @@ class ZTorqueController(ControlLaw):
                 "without it)", low=0.0),
         Setting("initial_torque_mean", "N.m", 4406.8, "Initial value of the slow mean torque T_bar "
                 "(default: the steady surface torque at the schema defaults)"),
-        Setting("initial_torque", "N.m", 4406.8, "Torque command before the first step (default: the "
-                "steady surface torque at the schema defaults, a bumpless start); must be within "
-                "+-torque_limit and needs ki > 0 unless it is 0"),
+        INITIAL_TORQUE,
     )
     state_names = ("integral", "torque", "torque_filtered", "torque_mean")
 
