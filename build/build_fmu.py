@@ -134,6 +134,15 @@ def _clean_env(pythonpath: Path | None) -> dict:
     return env
 
 
+def sources() -> list[Path]:
+    """The files drillstring.fmu is built from: a build older than any of them is stale
+    (``build/build_rig.py`` and the tests rebuild it then)."""
+    files = [SLAVE, REQUIREMENTS, DOC, Path(__file__).resolve()]
+    for package in (PACKAGE, PLUMBING, VALUE_RANGES, STABILITY):
+        files += [p for p in package.rglob("*.py") if "__pycache__" not in p.parts]
+    return [p for p in files if p.is_file()]
+
+
 def stage_sources(stage: Path, package: Path, slave: Path) -> None:
     shutil.copytree(package, stage / "drillstring", ignore=_IGNORE)
     shutil.copytree(PLUMBING, stage / "fmi_plumbing", ignore=_IGNORE)

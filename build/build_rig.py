@@ -19,6 +19,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import build_fmu  # beside this script (build/ is on sys.path when it runs, and where run_rig imports it)
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "out" / "rig"
 DRILLSTRING_FMU = ROOT / "drillstring.fmu"
@@ -33,15 +35,14 @@ def _run(script: Path, *args) -> None:
 
 
 #: sources each FMU is built from: an FMU older than any of them is rebuilt
-_STRING_SOURCES = ("fmu_src/drillstring", "fmu_src/fmi_plumbing", "fmu_src/value_ranges", "fmu_src/drillstring_fmu.py",
-                   "stability/drillstring_stability", "build/build_fmu.py")
-_CONTROLLER_SOURCES = ("fmu_src/rig_control", "fmu_src/fmi_plumbing", "fmu_src", "build/build_controllers.py")
+_STRING_SOURCES = tuple(build_fmu.sources())
+_CONTROLLER_SOURCES = tuple(ROOT / p for p in ("fmu_src/rig_control", "fmu_src/fmi_plumbing", "fmu_src",
+                                                "build/build_controllers.py"))
 
 
 def _newest_source(paths) -> float:
     newest = 0.0
-    for rel in paths:
-        p = ROOT / rel
+    for p in paths:
         files = [p] if p.is_file() else [f for f in p.glob("*.py")] + list(p.glob("*/*.py"))
         newest = max([newest] + [f.stat().st_mtime for f in files])
     return newest

@@ -145,15 +145,19 @@ def clean_env(**extra) -> dict:
 
 
 def drillstring_fmu(tmp_path_factory) -> Path:
-    """drillstring.fmu: $DRILLSTRING_FMU, the root one if newer than its sources, or a build."""
+    """drillstring.fmu: $DRILLSTRING_FMU, the root one if newer than its sources
+    (``build/build_fmu.py``'s ``sources()``), or a build."""
+    import importlib.util
+
     given = os.environ.get("DRILLSTRING_FMU")
     if given:
         return Path(given).resolve()
     root_fmu = ROOT / "drillstring.fmu"
     build = ROOT / "build" / "build_fmu.py"
-    sources = [p for p in (ROOT / "fmu_src").rglob("*.py") if "__pycache__" not in p.parts
-               and "rigsim" not in p.parts] + [build]
-    if root_fmu.is_file() and root_fmu.stat().st_mtime > max(p.stat().st_mtime for p in sources):
+    spec = importlib.util.spec_from_file_location("build_fmu", build)
+    build_fmu = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build_fmu)
+    if root_fmu.is_file() and root_fmu.stat().st_mtime > max(p.stat().st_mtime for p in build_fmu.sources()):
         return root_fmu
     dest = tmp_path_factory.mktemp("fmu_build") / "drillstring.fmu"
     proc = subprocess.run([sys.executable, str(build), "--dest", str(dest)], cwd=ROOT,

@@ -24,44 +24,17 @@ from pathlib import Path
 import pytest
 from drillstring import DrillStringParams
 from fmpy import read_model_description
+from rigsim_fmus import clean_env, drillstring_fmu
 
 pytestmark = pytest.mark.fmu
 
 ROOT = Path(__file__).resolve().parents[1]
-BUILD_SCRIPT = ROOT / "build" / "build_fmu.py"
-ROOT_FMU = ROOT / "drillstring.fmu"
-BUILD_TIMEOUT = 1800
 RUN_TIMEOUT = 900
-
-
-def _sources() -> list[Path]:
-    files = [p for p in (ROOT / "fmu_src").rglob("*") if p.is_file() and "__pycache__" not in p.parts
-             and p.suffix in (".py", ".txt", ".toml", ".json")]
-    files += [BUILD_SCRIPT, ROOT / "build" / "fmu_requirements.txt", ROOT / "docs" / "fmu.md"]
-    return [p for p in files if p.exists()]
-
-
-def _clean_env(**extra) -> dict:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "PYTHONHOME", "NUMBA_CACHE_DIR", "NUMBA_DEBUG_CACHE",
-                        "DRILLSTRING_NO_JIT", "NUMBA_DISABLE_JIT")}
-    env.update(extra)
-    return env
 
 
 @pytest.fixture(scope="session")
 def fmu_path(tmp_path_factory) -> Path:
-    given = os.environ.get("DRILLSTRING_FMU")
-    if given:
-        return Path(given).resolve()
-    newest_source = max(p.stat().st_mtime for p in _sources())
-    if ROOT_FMU.is_file() and ROOT_FMU.stat().st_mtime > newest_source:
-        return ROOT_FMU
-    dest = tmp_path_factory.mktemp("fmu_build") / "drillstring.fmu"
-    proc = subprocess.run([sys.executable, str(BUILD_SCRIPT), "--dest", str(dest)], cwd=ROOT,
-                          env=_clean_env(), capture_output=True, text=True, timeout=BUILD_TIMEOUT)
-    assert proc.returncode == 0, f"FMU build failed:\n{proc.stdout}\n{proc.stderr}"
-    return dest
+    return drillstring_fmu(tmp_path_factory)
 
 
 # --- the subprocess harness -------------------------------------------------------------
@@ -182,7 +155,7 @@ def run_fmu(fmu: Path, tmp_path: Path, body: str, **env) -> dict:
     result = tmp_path / "result.json"
     script.write_text(_PRELUDE + textwrap.dedent(body))
     proc = subprocess.run([sys.executable, str(script), str(fmu), str(result)], cwd=tmp_path,
-                          env=_clean_env(**env), capture_output=True, text=True, timeout=RUN_TIMEOUT)
+                          env=clean_env(**env), capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert proc.returncode == 0, (f"FMU subprocess failed (exit {proc.returncode}):\n"
                                   f"{proc.stdout[-6000:]}\n{proc.stderr[-6000:]}")
     data = json.loads(result.read_text())
@@ -213,7 +186,7 @@ def test_fmpy_validate_has_no_problems(fmu_path):
 
 def test_fmpy_validate_cli(fmu_path, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmu_path)], cwd=tmp_path,
-                          env=_clean_env(), capture_output=True, text=True, timeout=300)
+                          env=clean_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
@@ -571,7 +544,7 @@ def test_shipped_numba_cache_is_loaded_not_recompiled(fmu_path, tmp_path):
 
 def test_fmpy_simulate_cli_with_no_arguments(fmu_path, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_path)], cwd=tmp_path,
-                          env=_clean_env(), capture_output=True, text=True, timeout=RUN_TIMEOUT)
+                          env=clean_env(), capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
 
 
@@ -579,7 +552,7 @@ def test_bad_parameter_is_shown_on_stderr_when_the_host_logs_nothing(fmu_path, t
     """FMPy instantiates without loggingOn (pythonfmu then drops log messages): the error
     still reaches the user, on stderr, naming the parameter, its value and the range."""
     proc = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_path), "--start-values",
-                           "mud.n_f", "1.5", "--stop-time", "1"], cwd=tmp_path, env=_clean_env(),
+                           "mud.n_f", "1.5", "--stop-time", "1"], cwd=tmp_path, env=clean_env(),
                           capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert "mud.n_f = 1.5: allowed is a finite number in [0, 1]" in proc.stderr, proc.stderr[-4000:]
     assert proc.stderr.count("initialization failed") >= 1
@@ -649,7 +622,7 @@ def test_non_python_host_runs_and_exits_cleanly(fmu_path, tmp_path):
     where = Path(extract(str(fmu_path), unzipdir=str(tmp_path / "unzipped")))
     lib = where / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     vr = {v.name: v.valueReference for v in md.modelVariables}["bit_speed"]
-    env = _clean_env(LD_PRELOAD=libpython,
+    env = clean_env(LD_PRELOAD=libpython,
                      PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
     proc = subprocess.run([str(tmp_path / "host"), str(lib), (where / "resources").as_uri(), md.guid, "200",
                            str(vr)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
@@ -726,7 +699,7 @@ def test_a_blown_up_step_is_discarded_with_the_reason_logged(fmu_path, tmp_path)
 def test_soft_torque_example_cures_stick_slip_through_the_fmu(fmu_path, tmp_path):
     """examples/soft_torque_cosim.py: an FMPy master with a top-drive controller around the FMU."""
     script = Path(__file__).resolve().parents[1] / "examples" / "soft_torque_cosim.py"
-    proc = subprocess.run([sys.executable, str(script), str(fmu_path)], cwd=tmp_path, env=_clean_env(),
+    proc = subprocess.run([sys.executable, str(script), str(fmu_path)], cwd=tmp_path, env=clean_env(),
                           capture_output=True, text=True, timeout=RUN_TIMEOUT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("soft-torque gain")]

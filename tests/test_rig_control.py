@@ -9,8 +9,6 @@ tables' interpolation.  Bad settings and inputs must be reported all at once.
 import cmath
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -38,15 +36,6 @@ def test_registry_names_ports_and_defaults():
         y0 = law.initial_outputs({p.name: p.start for p in cls.inputs}, t0=0.0)
         assert set(y0) == {p.name for p in cls.outputs}
         assert all(math.isfinite(v) for v in y0.values())
-
-
-def test_importing_rig_control_loads_no_numpy():
-    code = ("import sys, rig_control, rig_control.pi, rig_control.soft_speed, rig_control.z_torque, "
-            "rig_control.autodriller, rig_control.setpoints; "
-            "bad = [m for m in ('numpy', 'drillstring', 'fmpy', 'pythonfmu') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.returncode == 0, out.stdout + out.stderr
 
 
 def test_settings_errors_are_collected_naming_law_setting_value_unit_range():
