@@ -156,15 +156,25 @@ def cmd_chart(args) -> int:
     chart.to_json(out / "chart.json")
     written = ["chart.csv", "boundary.csv", "chart.json"]
     if not args.no_plot:
-        try:
-            from .plotting import plot_chart, save_figure
-            save_figure(plot_chart(chart), out / "chart.png")
-            written.append("chart.png")
-        except ImportError as exc:
-            print(f"warning: no chart.png (matplotlib missing: {exc})", file=sys.stderr)
+        _save_plot(out, "chart.png", written, "plotting", "plot_chart", chart)
     print(chart.summary())
     print(f"wrote {', '.join(written)} in {out.resolve()} ({chart.elapsed:.1f} s)")
     return 0
+
+
+def _save_plot(out: Path, name: str, written: list, module: str, function: str, result) -> None:
+    """``out/name`` from ``drillstring_stability.<module>.<function>(result)``, added to
+    ``written``; without matplotlib a warning instead (the data files are written)."""
+    import importlib
+
+    try:
+        from .plotting import save_figure
+
+        plot = getattr(importlib.import_module(f".{module}", __package__), function)
+        save_figure(plot(result), out / name)
+        written.append(name)
+    except ImportError as exc:
+        print(f"warning: no {name} (matplotlib missing: {exc})", file=sys.stderr)
 
 
 def _backend(args):
@@ -219,13 +229,7 @@ def write_severity(smap, out: Path, plot: bool = True) -> list[str]:
     smap.to_json(out / "severity.json")
     written = ["severity.csv", "severity.json", "results.jsonl"]
     if plot:
-        try:
-            from .plotting import save_figure
-            from .severity_plot import plot_severity
-            save_figure(plot_severity(smap), out / "severity.png")
-            written.append("severity.png")
-        except ImportError as exc:
-            print(f"warning: no severity.png (matplotlib missing: {exc})", file=sys.stderr)
+        _save_plot(out, "severity.png", written, "severity_plot", "plot_severity", smap)
     return written
 
 
@@ -250,13 +254,7 @@ def cmd_sweep(args) -> int:
     result.to_csv(out / "sweep.csv")
     result.to_json(out / "sweep.json")
     written = ["sweep.csv", "sweep.json", "results.jsonl"]
-    try:
-        from .plotting import save_figure
-        from .severity_plot import plot_sweep
-        save_figure(plot_sweep(result), out / "sweep.png")
-        written.append("sweep.png")
-    except ImportError as exc:
-        print(f"warning: no sweep.png (matplotlib missing: {exc})", file=sys.stderr)
+    _save_plot(out, "sweep.png", written, "severity_plot", "plot_sweep", result)
     print(result.summary())
     m = result.meta
     print(f"wrote {', '.join(written)} in {out.resolve()} ({result.elapsed:.1f} s; "

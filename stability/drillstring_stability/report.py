@@ -88,6 +88,13 @@ class Doc:
                 out.append("```toml\n" + b[1].rstrip() + "\n```")
         return "\n\n".join(out) + "\n"
 
+    def write(self, out: Path, title: str) -> tuple[Path, Path]:
+        """``out/report.md`` and ``out/report.html``; returns their paths."""
+        md, ht = out / "report.md", out / "report.html"
+        md.write_text(self.markdown())
+        ht.write_text(self.html(title))
+        return md, ht
+
     def html(self, title: str) -> str:
         e = html.escape
         body = []
@@ -354,10 +361,7 @@ def build_report(study: str = "paper", out: str | Path = "report_out", p: int = 
     elapsed = time.perf_counter() - t0
     doc.p(f"Run time: {elapsed:.1f} s ({elapsed_compute:.1f} s computing).")
 
-    md = out / "report.md"
-    md.write_text(doc.markdown())
-    ht = out / "report.html"
-    ht.write_text(doc.html(title))
+    md, ht = doc.write(out, title)
     if log:
         log(f"report: {ht.resolve()}")
         log(f"        {md.resolve()} ({len(images_all)} images in {out.resolve()}, "
@@ -539,10 +543,7 @@ def build_severity_report(out: str | Path = "severity_report", grid: int | None 
     doc.code(smap.summary())
     elapsed = time.perf_counter() - t0
     doc.p(f"Run time: {elapsed:.1f} s.")
-    md = out / "report.md"
-    md.write_text(doc.markdown())
-    ht = out / "report.html"
-    ht.write_text(doc.html(title))
+    md, ht = doc.write(out, title)
     if log:
         log(smap.summary())
         log(f"report: {ht.resolve()} ({elapsed:.1f} s)")
