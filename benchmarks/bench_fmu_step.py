@@ -80,10 +80,10 @@ def real_outputs(fmu: Path) -> int:
 
 def loop(fmu: Path, seconds: float, h: float, start_values=None, input_name=None, change: float = 0.0,
          split: bool = False):
-    """Wall seconds per round (setReal + doStep + getReal) over ``seconds`` of simulated time
-    (the input moves by ``change`` every round), and the number of rounds; with ``split``
-    also the seconds of each of the three calls and of the slave's own ``do_step`` and
-    ``get_real`` (the pythonfmu instance, found in this process)."""
+    """(wall seconds per round of setReal + doStep + getReal over ``seconds`` of simulated
+    time, the number of rounds, the split or None): the input moves by ``change`` every
+    round; ``split`` also times each of the three calls and the slave class's own
+    callbacks (:func:`split_round`)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -115,7 +115,7 @@ def loop(fmu: Path, seconds: float, h: float, start_values=None, input_name=None
     s.terminate()
     s.freeInstance()
     shutil.rmtree(unzip, ignore_errors=True)
-    return (wall / n, n, parts) if split else (wall / n, n)
+    return wall / n, n, parts
 
 
 def repeated(repeats: int, *args, **kwargs):
@@ -123,7 +123,7 @@ def repeated(repeats: int, *args, **kwargs):
     best run or None)."""
     runs = sorted((loop(*args, **kwargs) for _ in range(max(1, repeats))), key=lambda r: r[0])
     best = runs[0]
-    return (best[0], runs[len(runs) // 2][0]), (best[2] if len(best) > 2 else None)
+    return (best[0], runs[len(runs) // 2][0]), best[2]
 
 
 def split_round(s, k0: int, n: int, h: float, ref_in, value, outs, model_identifier: str) -> dict:

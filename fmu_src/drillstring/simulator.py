@@ -341,14 +341,7 @@ class Simulator:
         if not (isinstance(dt, (int, float)) and 0.0 < dt < math.inf):
             problems = self.check_inputs(w, hl, dt, tq, bv)
             raise ValueError("; ".join(problems))
-        dt = float(dt)
-        if not (-OMEGA_LIMIT <= w <= OMEGA_LIMIT and self._hook_low <= hl <= self._hook_high
-                and -TORQUE_LIMIT <= tq <= TORQUE_LIMIT and -BLOCK_SPEED_LIMIT <= bv <= BLOCK_SPEED_LIMIT) \
-                or self._failed:
-            self._refuse(dt, w, hl, tq, bv)
-        status, done, length = self._step_compiled(*self._step_args, dt, math.nan, 0.0, w, hl, tq, bv)
-        if status != kernel.STATUS_OK:
-            self._finish(status, done, length)
+        self._step_held(float(dt), math.nan, 0.0, w, hl, tq, bv)
 
     def step_to(self, t_end: float, dt: float, omega_top: float, hook_load: float, top_drive_torque: float,
                 block_velocity: float, start_time: float = 0.0) -> list:
@@ -371,17 +364,19 @@ class Simulator:
         ValueError, SimulationError
             as :meth:`step`.
         """
-        # one chained comparison (NaN fails it), the messages only when it fails
-        if not (-OMEGA_LIMIT <= omega_top <= OMEGA_LIMIT and self._hook_low <= hook_load <= self._hook_high
-                and -TORQUE_LIMIT <= top_drive_torque <= TORQUE_LIMIT
-                and -BLOCK_SPEED_LIMIT <= block_velocity <= BLOCK_SPEED_LIMIT and 0.0 < dt < math.inf) \
-                or self._failed:
-            self._refuse(dt, omega_top, hook_load, top_drive_torque, block_velocity)
-        status, done, length = self._step_compiled(*self._step_args, dt, t_end, start_time, omega_top, hook_load,
-                                                   top_drive_torque, block_velocity)
+        self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
+        return self._out.tolist()
+
+    def _step_held(self, dt, t_end, start_time, w, hl, tq, bv) -> None:
+        """The step of :meth:`step` and :meth:`step_to`: the checks (one chained comparison,
+        NaN fails it; the messages only when it fails), then one compiled call."""
+        if not (-OMEGA_LIMIT <= w <= OMEGA_LIMIT and self._hook_low <= hl <= self._hook_high
+                and -TORQUE_LIMIT <= tq <= TORQUE_LIMIT and -BLOCK_SPEED_LIMIT <= bv <= BLOCK_SPEED_LIMIT
+                and 0.0 < dt < math.inf) or self._failed:
+            self._refuse(dt, w, hl, tq, bv)
+        status, done, length = self._step_compiled(*self._step_args, dt, t_end, start_time, w, hl, tq, bv)
         if status != kernel.STATUS_OK:
             self._finish(status, done, length)
-        return self._out.tolist()
 
     def _refuse(self, dt, w, hl, tq, bv) -> None:
         """Raise for bad step inputs (all of them named) or a simulation that failed earlier."""

@@ -88,7 +88,6 @@ class PlumbedSlave(Fmi2Slave):
         self._output_vars = tuple(v for v in self.fmi_variables if v.causality == "output")
         # the hot path (every step): plain tuples
         self._input_names = tuple(v.name for v in self._input_vars)
-        self._real_inputs = tuple(v.name for v in self._input_vars if v.type_name == "real")
         self._output_names = tuple(v.name for v in self._output_vars)
         self._output_casts = tuple((v.name, _CAST[v.type_name]) for v in self._output_vars)
         self._values = {v.name: v.start for v in self._params}
@@ -367,15 +366,11 @@ class PlumbedSlave(Fmi2Slave):
 
     def _get(self, kind, vrs):
         if self._ready and kind == "real":
-            # outputs after initialization, read straight from their store; anything else
-            # takes the checked path below
+            # outputs after initialization, read straight from their store (a step's list:
+            # get_real's pickers); anything else takes the checked path below
             try:
-                seq = self._output_seq
-                if seq is not None:
-                    pos = self._real_output_pos
-                    return [float(seq[pos[vr]]) for vr in vrs]
                 names = self._real_output_by_vr
-                outputs = self._outputs
+                outputs = self._current_outputs()
                 return [float(outputs[names[vr]]) for vr in vrs]
             except (KeyError, TypeError, ValueError):
                 pass
