@@ -14,10 +14,12 @@ ROOT = Path(__file__).resolve().parents[1]
 RUN_RIG = ROOT / "examples" / "rig" / "run_rig.py"
 
 
-def run_rig(out: Path, *args) -> dict:
-    proc = subprocess.run([sys.executable, str(RUN_RIG), *args, "--out", str(out)], cwd=ROOT,
+def run_rig(out: Path, *args, cwd: Path = ROOT) -> dict:
+    """Run the runner from ``cwd`` with ``--out out`` (relative to ``cwd`` if relative)."""
+    proc = subprocess.run([sys.executable, str(RUN_RIG), *args, "--out", str(out)], cwd=cwd,
                           capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    out = Path(cwd) / out
     summary = json.loads((out / "summary.json").read_text())
     with open(out / "result.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -26,6 +28,14 @@ def run_rig(out: Path, *args) -> dict:
     summary["_time"] = np.array([float(r["time"]) for r in rows])
     assert (out / "rig.png").stat().st_size > 10_000
     return summary
+
+
+@pytest.mark.fmu
+def test_a_relative_out_directory_is_taken_from_where_the_runner_starts(tmp_path):
+    """As the README runs it (``--out out/pi``), from any directory: the co-simulation runs
+    in a subprocess started in the output directory."""
+    s = run_rig(Path("runs") / "pi", "--controller", "pi", "--scenario", "drill", "--t-end", "3", cwd=tmp_path)
+    assert s["_time"][-1] == pytest.approx(3.0) and (tmp_path / "runs" / "pi" / "rig.ssp").is_file()
 
 
 @pytest.mark.slow

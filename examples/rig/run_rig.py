@@ -211,7 +211,7 @@ def main(argv=None) -> int:
     # a driller's request (--advisor on|off): the string starts at the schema's operating
     # point and the request comes at t = 0; otherwise the string starts at the set-points
     start = (params.operating.omega, params.operating.wob) if args.advisor is not None else None
-    out = args.out
+    out = args.out.resolve()   # the co-simulation runs in a subprocess started in it
     out.mkdir(parents=True, exist_ok=True)
     fmus = ensure_fmus(ROOT / "out" / "rig", ROOT / "drillstring.fmu", advisor=advisor)
     ssp = write_rig_ssp(out / "rig.ssp", args.controller, fmus, scenario=args.scenario,
