@@ -5,6 +5,8 @@
 One FMPy ``FMU2Slave`` loop of setReal(top_drive_torque or omega_top) + doStep + getReal
 (all Real outputs) per communication step, in one process:
 
+* ``drillstring.fmu`` with the project's native FMI layer, and beside it the same FMU
+  with pythonfmu 0.7's library (the old layer, ``native.with_pythonfmu_layer``);
 * ``drillstring.fmu`` (speed mode, the default experiment's point) at h = 1 ms, the
   input held (as FMPy's ``simulate_fmu`` and a master with a constant set-point do), and
   changed at every round (as in a rig, where a controller moves it: the step cannot reuse
@@ -27,11 +29,14 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "build"))
+import native  # noqa: E402  (build/native.py)
 
 TRIVIAL = '''
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
@@ -190,9 +195,16 @@ def main(argv=None) -> None:
         loop(trivial1, 0.1, h, input_name="u")                          # warm-up
         t_trivial, _ = repeated(a.repeats, trivial1, a.seconds, h, input_name="u")
         t_trivial_n, parts_trivial = repeated(a.repeats, trivial_n, a.seconds, h, input_name="u", split=True)
+    old_fmu = None
+    if native.native_in(fmu):   # the same FMU with pythonfmu's library: the old layer, measured beside
+        old_dir = Path(tempfile.mkdtemp(prefix="bench_old_layer_"))
+        old_fmu = native.with_pythonfmu_layer(fmu, old_dir / "drillstring_pythonfmu_layer.fmu")
     loop(fmu, 0.2, h, input_name="omega_top")                           # numba cache load
     t_fmu, parts_fmu = repeated(a.repeats, fmu, a.seconds, h, input_name="omega_top", split=True)
     t_moving, _ = repeated(a.repeats, fmu, a.seconds, h, input_name="omega_top", change=1e-5)
+    if old_fmu is not None:
+        t_old, parts_old = repeated(a.repeats, old_fmu, a.seconds, h, input_name="omega_top", split=True)
+        t_old_moving, _ = repeated(a.repeats, old_fmu, a.seconds, h, input_name="omega_top", change=1e-5)
     t_margin, _ = repeated(1, fmu, a.seconds, h, {"stability.update_interval": 1.0}, input_name="omega_top")
     n = int(round(a.seconds / h))
 
@@ -224,12 +236,20 @@ def main(argv=None) -> None:
           f"outputs); best of {a.repeats} runs")
     line("trivial pythonfmu FMU, 1 output", t_trivial)
     line(f"trivial pythonfmu FMU, {n_out} outputs", t_trivial_n, " <- the framework's floor")
-    line("drillstring.fmu, input held", t_fmu, f"; floor 60x; {t_fmu[0] / t_trivial_n[0]:.2f} x the floor")
-    line("drillstring.fmu, input moving", t_moving, " <- every step a new input (a rig)")
+    layer = "native layer" if old_fmu is not None else "its layer"
+    line(f"drillstring.fmu ({layer}), held", t_fmu, f"; {t_fmu[0] / t_trivial_n[0]:.2f} x the floor")
+    line(f"drillstring.fmu ({layer}), moving", t_moving, " <- every step a new input (a rig)")
+    if old_fmu is not None:
+        line("drillstring.fmu (pythonfmu layer), held", t_old, f"; native {t_old[0] / t_fmu[0]:.2f}x faster")
+        line("drillstring.fmu (pythonfmu layer), moving", t_old_moving,
+             f"; native {t_old_moving[0] / t_moving[0]:.2f}x faster")
     print(f"{'Simulator.step_to (no FMI)':34s}: {us(t_sim)} per step  -> {h / t_sim:7.1f}x real time")
     print("where a round goes (us per call)  :  setReal   doStep  getReal | the slave's Python alone: "
           "set_real do_step get_real")
-    for name, parts in ((f"  trivial FMU, {n_out} outputs", parts_trivial), ("  drillstring.fmu", parts_fmu)):
+    rows = [(f"  trivial FMU, {n_out} outputs", parts_trivial), (f"  drillstring.fmu ({layer})", parts_fmu)]
+    if old_fmu is not None:
+        rows.append(("  drillstring.fmu (pythonfmu layer)", parts_old))
+    for name, parts in rows:
         py = (" ".join(f"{parts['python ' + k] * 1e6:8.2f}" for k in ("set_real", "do_step", "get_real"))
               if "python do_step" in parts else "   (slave class not found)")
         print(f"{name:34s}: {parts['setReal'] * 1e6:8.2f} {parts['doStep'] * 1e6:8.2f} "
@@ -241,3 +261,7 @@ def main(argv=None) -> None:
 
 if __name__ == "__main__":
     main()
+    # the trivial FMUs and the old-layer copy run pythonfmu 0.7's library, whose exit-time
+    # destructors corrupt the heap (docs/fmu.md): the figures are printed, leave now
+    sys.stdout.flush()
+    os._exit(0)

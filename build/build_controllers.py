@@ -19,6 +19,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import native  # noqa: E402  (build/native.py: the native FMI layer)
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "fmu_src"
 DEST = ROOT / "out" / "rig"
@@ -40,6 +43,8 @@ PACKAGES = ("fmi_plumbing", "rig_control", "value_ranges")
 EXTRA_PACKAGES = {"advisor": {"drillstring": ROOT / "fmu_src" / "drillstring",
                               "drillstring_stability": ROOT / "stability" / "drillstring_stability"}}
 REQUIREMENTS = ROOT / "build" / "fmu_requirements.txt"
+#: packages beyond the standard library an FMU imports (for resources/python_runtime.txt)
+NATIVE_PACKAGES = {"advisor": ("numpy", "scipy", "numba")}
 #: host-side modules of rig_control not shipped in the FMUs
 HOST_ONLY = ("tuning.py",)
 
@@ -90,6 +95,9 @@ def build_one(law: str, dest_dir: Path, src: Path = SRC) -> Path:
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))
             _forget(ALL_FMUS[k][0] for k in ALL_FMUS)
+    libs = native.compile_native(lambda *a: None)
+    if libs is not None:
+        native.install_native(dest, libs, packages=NATIVE_PACKAGES.get(law, ()))
     problems = validate_fmu(str(dest))
     if problems:
         raise SystemExit(f"fmpy validate found problems in {dest}:\n  " + "\n  ".join(problems))

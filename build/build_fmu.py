@@ -21,7 +21,10 @@ Steps:
 4. build with ``pythonfmu.FmuBuilder`` (the slave's ``to_xml`` writes the units and the
    model structure), then add the numba cache files to ``resources/`` (the builder
    skips every ``__pycache__``);
-5. validate with ``fmpy.validation.validate_fmu``: any problem fails the build.
+5. replace pythonfmu's ``binaries/linux64`` library with the project's native FMI
+   layer (``build/native.py``: compiled with the system compiler; without one,
+   pythonfmu's library stays and the build says so);
+6. validate with ``fmpy.validation.validate_fmu``: any problem fails the build.
 """
 from __future__ import annotations
 
@@ -37,6 +40,9 @@ import time
 import zipfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import native  # noqa: E402  (build/native.py: the native FMI layer)
+
 ROOT = Path(__file__).resolve().parents[1]
 SLAVE = ROOT / "fmu_src" / "drillstring_fmu.py"
 PACKAGE = ROOT / "fmu_src" / "drillstring"
@@ -48,6 +54,9 @@ DOC = ROOT / "docs" / "fmu.md"
 DEST = ROOT / "drillstring.fmu"
 BUILD_INFO_NAME = "drillstring_fmu_build.json"  # same name as in the slave
 CACHE_SUFFIXES = (".nbi", ".nbc")
+#: packages beyond the standard library the FMU imports (their folders go into
+#: resources/python_runtime.txt for hosts without Python)
+FMU_PACKAGES = ("numpy", "scipy", "numba")
 
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.nbi", "*.nbc", ".*")
 
@@ -137,7 +146,7 @@ def _clean_env(pythonpath: Path | None) -> dict:
 def sources() -> list[Path]:
     """The files drillstring.fmu is built from: a build older than any of them is stale
     (``build/build_rig.py`` and the tests rebuild it then)."""
-    files = [SLAVE, REQUIREMENTS, DOC, Path(__file__).resolve()]
+    files = [SLAVE, REQUIREMENTS, DOC, Path(__file__).resolve(), *native.sources()]
     for package in (PACKAGE, PLUMBING, VALUE_RANGES, STABILITY):
         files += [p for p in package.rglob("*.py") if "__pycache__" not in p.parts]
     return [p for p in files if p.is_file()]
@@ -259,6 +268,10 @@ def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_
                     zf.write(p, arc)
         if keep is not None:
             shutil.copytree(stage, keep, dirs_exist_ok=True)
+
+    libs = native.compile_native(say)
+    if libs is not None:
+        native.install_native(dest, libs, packages=FMU_PACKAGES)
 
     from fmpy.validation import validate_fmu
 

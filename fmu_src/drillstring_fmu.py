@@ -54,6 +54,7 @@ INPUT_NAMES = tuple(s.name for s in INPUTS)
 assert INPUT_NAMES == ("omega_top", "hook_load", "top_drive_torque", "block_velocity"), INPUT_NAMES
 _SURFACE_SPEED = [s.name for s in OUTPUTS].index("surface_speed")
 _WOB = [s.name for s in OUTPUTS].index("wob")
+_N_OUTPUTS = len(OUTPUTS)
 _NAN = float("nan")
 
 
@@ -103,6 +104,7 @@ class DrillString(PlumbedSlave):
         self._nominal = {}           # nominal_inputs of the Simulator in use
         self._margin = None          # MarginMonitor of the run
         self._default_inputs = None  # start values of the inputs, if not recorded at build
+        self._out = None             # the output store as a float64 array (once bound)
         super().__init__(**kwargs)
 
     # --- inputs ------------------------------------------------------------------------
@@ -166,7 +168,9 @@ class DrillString(PlumbedSlave):
         self._nominal = nominal_inputs(sim)
         self._margin = self._fresh_margin(params)
         self._margin_fresh = None
-        return self._with_margin(sim.outputs())
+        outputs = self._with_margin(sim.outputs())
+        self._bind_outputs(sim)
+        return outputs
 
     def _with_margin(self, outputs: dict) -> dict:
         m = self._margin.margin
@@ -174,38 +178,51 @@ class DrillString(PlumbedSlave):
         outputs["linearly_stable"] = m.stable
         return outputs
 
-    def step_model(self, t: float, h: float, inputs: list) -> list:
+    def _bind_outputs(self, sim: Simulator) -> None:
+        """The simulator writes its outputs straight into the FMU's output store (the
+        first len(OUTPUTS) slots; the margin's two follow), which the native FMI layer
+        reads without entering Python."""
+        store = np.frombuffer(self.output_buffer, dtype=np.float64)
+        sim.bind_outputs(store[:_N_OUTPUTS])
+        self._out = store
+
+    def step_model(self, t: float, h: float, inputs: list) -> None:
         omega_top, hook_load, top_drive_torque, block_velocity = inputs   # INPUT_NAMES order
         try:
-            # one compiled call; ends exactly on the master's communication point t + h
-            outputs = self._sim.step_to(t + h, h, omega_top, hook_load, top_drive_torque, block_velocity,
-                                        self._t0)
+            # one compiled call; ends exactly on the master's communication point t + h and
+            # writes the outputs into the store (OUTPUTS order, then the margin's two)
+            self._sim.advance_to(t + h, h, omega_top, hook_load, top_drive_torque, block_velocity, self._t0)
         except SimulationError as exc:
             raise StepFailed(f"SimulationError: {exc}") from None
         except ValueError as exc:
             raise StepRefused(str(exc)) from None
-        margin = self._margin                  # outputs: OUTPUTS order, then the margin (VARIABLES order)
+        margin = self._margin
         if margin.interval > 0.0:
-            margin.add(t + h, outputs[_SURFACE_SPEED], outputs[_WOB])
-        m = margin.margin
-        outputs.append(m.growth_rate)
-        outputs.append(m.stable)
-        return outputs
+            out = self._out
+            margin.add(t + h, out[_SURFACE_SPEED], out[_WOB])
+            m = margin.margin
+            out[_N_OUTPUTS] = m.growth_rate
+            out[_N_OUTPUTS + 1] = m.stable
+        return None
 
     def model_state(self) -> tuple[dict, dict]:
         arrays = {f"sim/{k}": np.array(v, copy=True) for k, v in self._sim.get_state().items()}
         return {"nominal": dict(self._nominal), "margin": self._margin.get_state()}, arrays
 
     def restore_model(self, meta: dict, arrays: dict) -> None:
+        # everything that can fail first: the model in use changes only if all succeeds
+        # (Simulator.set_state checks the arrays before it assigns them)
         key = self._key()
-        if self._sim is not None and self._sim_key == key:
-            sim = self._sim
-        else:
-            sim = Simulator(DrillStringParams(dict(self._values)))
+        reuse = self._sim is not None and self._sim_key == key
+        sim = self._sim if reuse else Simulator(DrillStringParams(dict(self._values)))
+        nominal = {n: float(meta["nominal"][n]) for n in INPUT_NAMES}
+        margin = MarginMonitor(sim.params, t0=self._t0, state=meta["margin"])
         sim.set_state({k[len("sim/"):]: np.array(v, copy=True) for k, v in arrays.items() if k.startswith("sim/")})
+        if not reuse:
+            self._bind_outputs(sim)
         self._sim, self._sim_key, self._fresh = sim, key, None
-        self._nominal = {n: float(meta["nominal"][n]) for n in INPUT_NAMES}
-        self._margin = MarginMonitor(sim.params, t0=self._t0, state=meta["margin"])
+        self._nominal = nominal
+        self._margin = margin
 
     def drop_model(self) -> None:
         self._sim = self._sim_key = self._fresh = None

@@ -342,7 +342,7 @@ def test_fmu_state_and_reset(lifecycle, law):
     assert x["blob_head"] == "DSFMUST1"  # data only (JSON header), never a pickle
     assert x["wrong_time"] == 2          # a step not at the FMU's time: fmi2Discard
     assert x["after_reset_defaults"]
-    assert x["step_before_init"] == 2
+    assert x["step_before_init"] == 3    # fmi2Error: a step before initialization is forbidden
     assert x["reinit"] == 0
     assert x["after_reset_trace"] == plain_trace(law)[1][:5]
 
@@ -388,20 +388,20 @@ def test_bad_settings_are_named_and_every_step_is_discarded(fmus, tmp_path):
     r = run_fmus(tmp_path, _spec(fmus, settings=BAD_SETTINGS), _BAD)
     for law, bad in BAD_SETTINGS.items():
         x = r[law]
-        # pythonfmu 0.7 cannot return fmi2Error: exit init is fmi2OK, the error logged
-        # (status fmi2Error), and every doStep is fmi2Discard with the reason
-        assert x["exit_init"] == 0, law
+        # fmi2Error at fmi2ExitInitializationMode, every problem logged at once; a step of
+        # the refused instance is a call the state machine forbids (fmi2Error)
+        assert x["exit_init"] == 3, law
         text = "\n".join(x["init_log"])
         assert f"instance 'bad_{law}'" in text and "initialization failed" in text, text
         for setting, value in bad.items():
             assert f"{law}.{setting} = {value!r}" in text, (setting, text)  # every problem at once
-        assert x["step"] == 2, law
+        assert x["step"] == 3, law
         assert any("initialization failed" in m and f"{law}." in m for m in x["step_log"]), x["step_log"]
         assert x["outputs_nan"], law
         assert x["reinit_defaults"] == 0 and x["step_after_reset"] == 0, law
-    # hosts without loggingOn still see why: the error is echoed once to stderr
-    assert "rig_pi.fmu [bad_pi] error: rig_pi.fmu instance 'bad_pi': initialization failed" in r["_stderr"]
-    assert "pi.kp = -1.0 N.m.s/rad: allowed is" in r["_stderr"]
+    # the native layer sends errors to the host's logger whatever loggingOn says, so the
+    # stderr echo (pythonfmu's library drops them without loggingOn) is not written
+    assert "rig_pi.fmu [bad_pi] error:" not in r["_stderr"]
 
 
 _NAN_INPUT = r'''
@@ -504,9 +504,8 @@ def test_rig_of_fmus_in_one_process_is_the_python_rig(fmus, drillstring_fmu, tmp
                 h=RIG_H, n=RIG_STEPS)
     r = run_fmus(tmp_path, spec, _RIG)
     assert r["init"] == [0, 0, 0] and r["errors"] == [], r["errors"]
-    # three FMUs side by side: each library's interpreter state pinned by its own slave
-    assert r["pinned"] == {"drillstring_fmu": ["DrillString.so"], "rig_pi_fmu": ["RigPi.so"],
-                           "rig_setpoints_fmu": ["RigSetpoints.so"]}
+    # three FMUs side by side through the native layer: no pythonfmu mitigation to apply
+    assert r["pinned"] == {"drillstring_fmu": [], "rig_pi_fmu": [], "rig_setpoints_fmu": []}
     assert r["same_as_python"], "the co-simulated rig must be bitwise the plain-Python rig"
     speed = [float.fromhex(row[1]) for row in r["trace"]]
     torque = [float.fromhex(row[2]) for row in r["trace"]]

@@ -280,7 +280,7 @@ def test_the_per_step_path_gives_the_checked_paths_answers(monkeypatch):
     assert not s.do_step(3.0, 1.0) and not s.do_step(3.0, 1.0) and s.get_real([vr["level"]]) == [-0.5]
     s.set_real([vr["outflow"]], [1.0])
     assert s.do_step(3.0, 1.0) and s.seen == [2.0, 1.0] and s.get_real([vr["level"]]) == [0.0]
-    text = "\n".join(_errors(s, Fmi2Status.discard))
+    text = "\n".join(_errors(s, Fmi2Status.warning))    # the set: fmi2Warning; the steps: fmi2Discard
     assert "input outflow = nan is not finite" in text and "non-finite input(s) outflow = nan" in text
     s.set_real([vr["inflow"]], [1])                                  # an int: cast by the checked path
     assert s.do_step(4.0, 1.0) and s.seen == [1.0, 1.0] and type(s.seen[0]) is float

@@ -290,6 +290,7 @@ r["redo_other_instance"] = a == d
 r["moved"] = a[-1] != r["t0"]
 r["errors"] = messages(min_status=3)
 r["pinned"] = sorted(sys.modules["drillstring_fmu"].__dict__.get("_PYSTATE_PINNED", ()))
+r["native_bridge_loaded"] = any(line.rstrip().endswith("/fmi2_python_bridge.so") for line in open("/proc/self/maps"))
 # reset: a fresh instance state
 s.terminate()
 s.reset()
@@ -319,11 +320,13 @@ def test_lifecycle_initializes_and_steps(lifecycle):
     assert r["errors"] == [], r["errors"]
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pythonfmu's Linux library only")
-def test_pythonfmu_interpreter_state_is_pinned(lifecycle):
-    # the slave pins pythonfmu's PyState so that the library's exit path cannot release
-    # it twice (heap-use-after-free at process exit, see drillstring_fmu.py)
-    assert [os.path.basename(p) for p in lifecycle["pinned"]] == ["DrillString.so"]
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the native layer is Linux only")
+def test_the_native_layer_runs_the_fmu_and_no_pythonfmu_mitigation_is_applied(lifecycle):
+    # the FMU's linux64 library is the project's native FMI layer (fmu_src/native): its
+    # Python bridge is loaded, and the pythonfmu 0.7 exit-time mitigation
+    # (fmi_plumbing.workarounds: pinning pythonfmu's PyState) finds nothing to pin
+    assert lifecycle["native_bridge_loaded"]
+    assert lifecycle["pinned"] == []
 
 
 def test_fmu_state_redo_is_bitwise_identical(lifecycle):
@@ -347,7 +350,7 @@ def test_step_not_at_the_fmu_time_is_refused(lifecycle):
 def test_reset_gives_a_fresh_instance(lifecycle):
     r = lifecycle
     assert r["after_reset_param"]
-    assert r["step_before_init"] == 2
+    assert r["step_before_init"] == 3   # fmi2Error: a step before initialization is forbidden
     assert r["reinit"] == 0
     assert r["t0_after_reset"]
     assert len(r["after_reset_run"]) == 3
@@ -415,13 +418,12 @@ done(r)
 
 def test_bad_parameter_is_reported_and_refuses_to_run(fmu_path, tmp_path):
     r = run_fmu(fmu_path, tmp_path, _BAD_PARAM)
-    # pythonfmu 0.7 cannot return fmi2Error from fmi2ExitInitializationMode (it ignores the
-    # return value and maps exceptions to fmi2Fatal): the error is logged with status
-    # fmi2Error and the first doStep is discarded.  Never fmi2Fatal.
-    assert r["exit_init"] in (0, 3)
+    # fmi2Error at fmi2ExitInitializationMode, every problem in one message; a step of the
+    # refused instance is a call the state machine forbids: fmi2Error again.  Never fmi2Fatal.
+    assert r["exit_init"] == 3
     text = "\n".join(r["init_log"])
     assert "mud.k_f" in text and "mud.n_f" in text, r["init_log"]  # every problem
-    assert r["step"] == 2
+    assert r["step"] == 3
     assert any("initialization failed" in m for m in r["step_log"]), r["step_log"]
     assert r["outputs_nan"]
     assert r["reinit_after_reset"] == 0 and r["step_after_reset"] == 0
@@ -450,14 +452,12 @@ rest = run(s, 0.02, 2)
 r["continues_unchanged"] = rest == good[2:]
 # a fixed parameter set after initialization is refused (logged) and ignored
 n2 = len(messages("x", 3))
-s.setReal([VR["mud.k_f"]], [5.0])
+r["param_status"] = status(s.setReal, [VR["mud.k_f"]], [5.0])
 r["param_after_init"] = real(s, "mud.k_f")
 r["omega_default"] = float(VAR["mud.k_f"].start)
 r["param_log"] = messages("x", 3)[n2:]
-# garbage bytes as a serialized state: no crash; the next step is refused
-st = s.deSerializeFMUstate(b"not a state at all")
-s.setFMUstate(st)
-s.freeFMUstate(st)
+# garbage bytes as a serialized state: fmi2Error, no state; the instance goes on as before
+r["garbage_status"] = status(s.deSerializeFMUstate, b"not a state at all")
 r["garbage_step"] = status(s.doStep, 0.04, 0.01)
 for x in (s, ref):
     x.terminate()
@@ -473,9 +473,9 @@ def test_non_finite_inputs_and_bad_step_sizes_are_refused(fmu_path, tmp_path):
     assert r["zero_step"] == 2 and r["negative_step"] == 2
     assert any("communicationStepSize" in m for m in r["zero_log"]), r["zero_log"]
     assert r["continues_unchanged"], "a refused step must leave the state untouched"
-    assert r["param_after_init"] == r["omega_default"]
+    assert r["param_status"] == 3 and r["param_after_init"] == r["omega_default"]
     assert any("fixed parameter" in m for m in r["param_log"]), r["param_log"]
-    assert r["garbage_step"] == 2
+    assert r["garbage_status"] == 3 and r["garbage_step"] == 0
 
 
 _FOLLOW = r'''
@@ -548,14 +548,19 @@ def test_fmpy_simulate_cli_with_no_arguments(fmu_path, tmp_path):
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
 
 
-def test_bad_parameter_is_shown_on_stderr_when_the_host_logs_nothing(fmu_path, tmp_path):
-    """FMPy instantiates without loggingOn (pythonfmu then drops log messages): the error
-    still reaches the user, on stderr, naming the parameter, its value and the range."""
+def test_fmpy_simulate_refuses_a_bad_parameter_with_its_message_and_no_rows(fmu_path, tmp_path):
+    """`fmpy simulate drillstring.fmu --start-values mud.n_f 2` (FMPy instantiates without
+    loggingOn): fmi2Error at fmi2ExitInitializationMode, the message through the host's
+    logger naming the parameter, its value and the range, a non-zero exit, no result rows."""
+    out = tmp_path / "result.csv"
     proc = subprocess.run([sys.executable, "-m", "fmpy", "simulate", str(fmu_path), "--start-values",
-                           "mud.n_f", "1.5", "--stop-time", "1"], cwd=tmp_path, env=clean_env(),
+                           "mud.n_f", "2", "--output-file", str(out)], cwd=tmp_path, env=clean_env(),
                           capture_output=True, text=True, timeout=RUN_TIMEOUT)
-    assert "mud.n_f = 1.5: allowed is a finite number in [0, 1]" in proc.stderr, proc.stderr[-4000:]
-    assert proc.stderr.count("initialization failed") >= 1
+    text = proc.stdout + proc.stderr
+    assert proc.returncode != 0, text[-4000:]
+    assert "[ERROR]" in text and "mud.n_f = 2.0: allowed is a finite number in [0, 1]" in text, text[-4000:]
+    assert "fmi2ExitInitializationMode failed with status 3" in text
+    assert not out.exists()
 
 
 # --- a non-Python host ---------------------------------------------------------------------
@@ -642,10 +647,10 @@ s.setReal([VR["operating.omega"]], [21.0])        # tunable: the unset inputs fo
 s.setReal([VR["operating.wob"]], [42000.0])
 r["omega_top"] = real(s, "omega_top")
 r["hook_after"] = real(s, "hook_load")
-s.setReal([VR["operating.wob"]], [1000.0])        # invalid: refused, logged, kept
+r["refused_status"] = status(s.setReal, [VR["operating.wob"]], [1000.0])   # invalid: fmi2Error, kept
 r["wob_kept"] = real(s, "operating.wob")
 r["refused"] = [m for m in messages() if "operating.wob = 1000.0 refused" in m]
-s.setReal([VR["mud.k_f"]], [3.0])                 # fixed: ignored with a logged error
+r["fixed_status"] = status(s.setReal, [VR["mud.k_f"]], [3.0])   # fixed: fmi2Error, ignored
 r["kf_kept"] = real(s, "mud.k_f")
 trace = run(s, 0.1, 2000, 0.02)
 r["bit_speed_mean"] = sum(float.fromhex(o["bit_speed"]) for o in trace[-1000:]) / 1000
@@ -664,7 +669,8 @@ def test_operating_parameters_are_tunable_and_move_the_run(fmu_path, tmp_path):
     assert r["init"] == 0
     assert r["omega_top"] == 21.0
     assert r["hook_after"] > r["hook_before"]          # less weight on bit: more hook load
-    assert r["wob_kept"] == 42000.0 and r["refused"]
+    assert r["wob_kept"] == 42000.0 and r["refused"] and r["refused_status"] == 3
+    assert r["fixed_status"] == 3
     assert r["kf_kept"] == DrillStringParams().mud.k_f
     assert r["bit_speed_mean"] == pytest.approx(21.0, rel=3e-3)
 
@@ -735,7 +741,7 @@ for i in range(n):
 r["same_as_simulator"] = [{k: v for k, v in o.items() if k not in ("growth_rate", "linearly_stable")}
                           for o in trace] == ref
 r["last"] = trace[-1]
-s.setString([VR["top_drive.mode"]], ["speed"])  # fixed: refused after initialization
+r["mode_status"] = status(s.setString, [VR["top_drive.mode"]], ["speed"])  # fixed: refused after initialization
 r["mode_kept"] = string(s, "top_drive.mode")
 r["mode_log"] = [m for m in messages("m", 3) if "top_drive.mode" in m]
 s.terminate()
@@ -769,11 +775,11 @@ def test_boundary_modes_are_string_parameters_and_the_fmu_is_the_simulator(fmu_p
     # the drill line carries the steady hook load
     assert last["surface_speed"] == pytest.approx(r["steady"]["omega"], rel=1e-6)
     assert last["measured_hook_load"] == pytest.approx(r["steady"]["hook_load"], rel=1e-6)
-    assert r["mode_kept"] == "torque" and r["mode_log"], r["mode_log"]
+    assert r["mode_kept"] == "torque" and r["mode_log"] and r["mode_status"] == 3, r["mode_log"]
     text = "\n".join(r["bad_log"])
     assert "top_drive.mode = 'torq'" in text and "'speed', 'torque'" in text, text
     assert "hoisting.mode = 'block'" in text, text
-    assert r["bad_step"] == 2
+    assert r["bad_step"] == 3   # fmi2Error: the instance refused its parameters
 
 
 _MARGIN = r'''

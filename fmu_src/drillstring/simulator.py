@@ -101,6 +101,8 @@ class Simulator:
         self.basis = modal_basis(params)
         self.steady = steady_state(params, self.basis)
         self.model = kernel.pack_model(self.basis, self.steady, params)
+        # the per-step entry's model: one flat array and its layout (kernel.flatten_model)
+        self._model_flat, self._model_layout = kernel.flatten_model(self.model)
         nx, nt = self.basis.n_axial, self.model.psi.shape[0]
         self._n = 1 + nx + nt
         self._nx, self._nt = nx, nt
@@ -139,7 +141,7 @@ class Simulator:
                                                          self.model, self.times, self.values, self.meta,
                                                          self.hint, self._info, self._work), self._model_type)
         self._bind()
-        self._step_compiled = _compiled_entry(kernel.step_held, self._step_args + (1e-3, math.nan, 0.0, 0.0, 0.0,
+        self._step_compiled = _compiled_entry(kernel.step_held_flat, self._step_args + (1e-3, math.nan, 0.0, 0.0, 0.0,
                                                                                    0.0, 0.0), self._model_type)
 
     def _bind(self) -> None:
@@ -147,7 +149,8 @@ class Simulator:
         path passes them as one tuple); rebound whenever an array is replaced (set_state,
         a grown history)."""
         self._step_args = (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u,
-                           self.model, self.times, self.values, self.meta, self.hint, self._info, self._work,
+                           self._model_flat, self._model_layout, self.times, self.values, self.meta, self.hint,
+                           self._info, self._work,
                            _OUTPUT_INDEX_ARRAY, self._out, self._jump_start, self.time_step)
 
     def _nominal_of(self, steady) -> np.ndarray:
@@ -366,6 +369,25 @@ class Simulator:
         """
         self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
         return self._out.tolist()
+
+    def bind_outputs(self, out: np.ndarray) -> None:
+        """Write the outputs of every :meth:`step_to` / :meth:`advance_to` into ``out``
+        from now on (a float64 array of len(OUTPUTS), e.g. a view of an FMU's shared
+        output store): the per-step path then copies nothing."""
+        out = np.asarray(out)
+        if out.dtype != np.float64 or out.shape != self._out.shape or not out.flags.c_contiguous \
+                or not out.flags.writeable:
+            raise ValueError(f"bind_outputs: expected a writable contiguous float64 array of shape "
+                             f"{self._out.shape}, got {out.dtype} {out.shape}")
+        out[:] = self._out
+        self._out = out
+        self._bind()
+
+    def advance_to(self, t_end: float, dt: float, omega_top: float, hook_load: float, top_drive_torque: float,
+                   block_velocity: float, start_time: float = 0.0) -> None:
+        """:meth:`step_to` without the returned list: the outputs are in the array given to
+        :meth:`bind_outputs` (signals.OUTPUTS order, flags as 0.0 / 1.0)."""
+        self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
 
     def _step_held(self, dt, t_end, start_time, w, hl, tq, bv) -> None:
         """The step of :meth:`step` and :meth:`step_to`: the checks (one chained comparison,

@@ -1,33 +1,47 @@
-"""``PlumbedSlave``: the FMI 2.0 co-simulation plumbing every pythonfmu slave shares.
+"""``PlumbedSlave``: the FMI 2.0 co-simulation plumbing every slave of the project shares.
 
 A slave subclasses :class:`PlumbedSlave`, declares its variables (:class:`Var`:
 parameters, inputs, outputs, with units) and maps them onto a plain-Python model
 through a few hooks (:meth:`PlumbedSlave.build_model`, :meth:`~PlumbedSlave.step_model`,
 :meth:`~PlumbedSlave.model_state`, ...).  The base class owns everything FMI:
 
-* the life-cycle phases ``instantiated -> initialization -> initialized -> terminated``
-  (nothing in pythonfmu checks them): fixed parameters are refused after
-  initialization, steps before it, after ``fmi2Terminate`` and after a failed step;
-  a step must start at the FMU's time (within 1e-9 max(1, |t|)) and have a finite size
-  > 0, and ends exactly at ``currentCommunicationPoint + communicationStepSize``;
+* the life-cycle phases ``instantiated -> initialization -> initialized -> terminated``:
+  a call the FMI state machine forbids (a step before initialization or after
+  ``fmi2Terminate``, a fixed parameter set after initialization) is refused with
+  ``fmi2Error``; a step must start at the FMU's time (within 1e-9 max(1, |t|)) and have
+  a finite size > 0 (else ``fmi2Discard``), and ends exactly at
+  ``currentCommunicationPoint + communicationStepSize``;
 * inputs held over each step; an input the master never set holds
   :meth:`~PlumbedSlave.unset_input`; setting an input, before initialization, to exactly
   its declared start value does not count as setting it (masters that apply every start
-  value);
-* error reporting: every message goes through the FMI logger, and error-status ones
-  also once per text to stderr (pythonfmu drops log messages when the host did not
-  instantiate with ``loggingOn``); ``DRILLSTRING_FMU_STDERR=0`` turns the echo off;
-* no exception ever leaves a callback (pythonfmu 0.7 turns any into ``fmi2Fatal`` and
-  its handler leaves dangling pointers): each catches, logs and returns a safe value.
-  ``fmi2Error`` cannot be returned at all (pythonfmu ignores the return value of every
-  callback but ``do_step``), so a refused initialization is logged with status
-  ``fmi2Error`` and every following ``fmi2DoStep`` returns ``fmi2Discard``;
+  value); a non-finite Real input is kept with ``fmi2Warning`` and refuses the steps
+  (``fmi2Discard``) until a finite value is set;
+* FMI statuses as the standard means them: ``fmi2Error`` for refused parameters (every
+  problem at once, at ``fmi2ExitInitializationMode``) and forbidden calls,
+  ``fmi2Discard`` for a refused or failed step (``fmi2Terminated`` then answers True,
+  ``fmi2LastSuccessfulTime`` the FMU's time), ``fmi2Fatal`` never from here (only the
+  native layer says it, when Python itself fails); no exception leaves a callback;
+* the values the native layer shares, one owner each: inputs and outputs live in a
+  :class:`~fmi_plumbing.store.Store` (plain buffers the layer reads and writes without
+  entering Python), parameters in ``self._values``;
+* messages through the host's logger, with FMI categories;
 * FMU state: the variable values, phase and clock plus the model's state, serialized
-  data-only (:mod:`fmi_plumbing.state`);
+  data-only (:mod:`fmi_plumbing.state`); a state that cannot be restored leaves the
+  instance exactly as it was;
 * the modelDescription fixes (:mod:`fmi_plumbing.model_description`).
 
-``fmi2Reset`` re-runs ``__init__``: all state lives in the instance, and ``__init__``
-stays cheap (the builder instantiates the class to read start values).
+Two callers drive a slave.  The project's native FMI 2.0 layer (``fmu_src/native``,
+in every FMU's ``binaries/linux64``) calls the **native protocol**, the ``fmi2_*``
+methods, which return FMI statuses.  pythonfmu's own library (the ``win64`` binary, and
+build-time tools) calls pythonfmu's callbacks (``do_step``, ``set_real``, ...), which
+are thin wrappers over the same methods: pythonfmu drops their statuses (it maps
+``do_step``'s to a bool and cannot return ``fmi2Error``), so under it error messages
+are also written once to stderr (pythonfmu drops log messages when the host did not
+instantiate with ``loggingOn``); ``DRILLSTRING_FMU_STDERR=0`` turns that off.
+
+``fmi2Reset`` makes a new instance (``__init__`` again): all state lives in the
+instance, and ``__init__`` stays cheap (the builder instantiates the class to read start
+values).
 """
 from __future__ import annotations
 
@@ -35,25 +49,30 @@ import math
 import os
 import sys
 import traceback
-from operator import itemgetter
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 from .model_description import finish_model_description
 from .state import STATE_MAGIC, state_from_bytes, state_to_bytes
+from .store import FAST_GET, FAST_SET, Store
 from .variables import CAST as _CAST, FALLBACK as _FALLBACK
 from .variables import InitializationError, StepFailed, StepRefused, Var, same_value
 
-__all__ = ["PlumbedSlave", "Var", "InitializationError", "StepRefused", "StepFailed"]
+__all__ = ["PlumbedSlave", "Var", "InitializationError", "StepRefused", "StepFailed",
+           "OK", "WARNING", "DISCARD", "ERROR", "FATAL"]
 
+#: FMI 2.0 statuses (fmi2Status) as the native protocol returns them
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 _INF = math.inf
 _FMU_TYPE = {"real": Real, "integer": Integer, "boolean": Boolean, "string": String}
 _STDERR_SWITCH = "DRILLSTRING_FMU_STDERR"
+_PHASES = ("instantiated", "initialization", "initialized", "terminated")
+_BEFORE_INIT = ("instantiated", "initialization")
 
 
 class PlumbedSlave(Fmi2Slave):
-    """Base class of the project's pythonfmu slaves (see the module docstring).
+    """Base class of the project's slaves (see the module docstring).
 
     Class attributes a subclass sets: ``fmi_variables`` (tuple of :class:`Var`),
     ``fmu_name`` (used in messages, e.g. ``"drillstring.fmu"``), ``description``,
@@ -66,11 +85,11 @@ class PlumbedSlave(Fmi2Slave):
     fmi_variables: tuple[Var, ...] = ()
     bundled_packages: tuple[str, ...] = ()
     fixed_parameter_hint = "fmi2Reset and initialize again"
-    #: True: step_model gets the inputs as a list in input_names order, not a dict
+    #: True: step_model gets the inputs as a sequence in input_names order, not a dict
     inputs_as_list = False
     author = "drillstring project"
 
-    #: pythonfmu CoSimulation capability flags forced in the modelDescription
+    #: CoSimulation capability flags forced in the modelDescription
     capabilities = {
         "needsExecutionTool": True,  # a Python 3 with the packages of resources/requirements.txt
         "canHandleVariableCommunicationStepSize": True,
@@ -86,39 +105,33 @@ class PlumbedSlave(Fmi2Slave):
         self._params = tuple(v for v in self.fmi_variables if v.causality == "parameter")
         self._input_vars = tuple(v for v in self.fmi_variables if v.causality == "input")
         self._output_vars = tuple(v for v in self.fmi_variables if v.causality == "output")
-        # the hot path (every step): plain tuples
         self._input_names = tuple(v.name for v in self._input_vars)
         self._output_names = tuple(v.name for v in self._output_vars)
-        self._output_casts = tuple((v.name, _CAST[v.type_name]) for v in self._output_vars)
-        self._values = {v.name: v.start for v in self._params}
-        # inputs by position (input_names order): the value set, whether it was set, and
-        # the value each holds now (set, or unset_input as last refreshed); the names of
-        # the inputs holding a non-finite Real
+        self._input_casts = tuple(_CAST[v.type_name] for v in self._input_vars)
+        self._output_casts = tuple(_CAST[v.type_name] for v in self._output_vars)
         self._input_index = {name: k for k, name in enumerate(self._input_names)}
-        self._inputs = [_FALLBACK[v.type_name] for v in self._input_vars]
-        self._input_set = [False] * len(self._input_vars)
-        self._input_now = list(self._inputs)
-        self._nonfinite = set()
-        self._outputs = {v.name: _FALLBACK[v.type_name] for v in self._output_vars}
-        self._output_seq = None        # outputs as a list in _output_names order (the hot path)
-        self._outputs_stale = False    # _outputs is older than _output_seq
+        self._values = {v.name: v.start for v in self._params}
+        self._nonfinite = set()        # names of inputs holding a non-finite Real
         self._phase = "instantiated"   # -> initialization -> initialized -> terminated
         self._t0 = 0.0                 # start time (fmi2SetupExperiment)
         self._time = 0.0               # the FMU's clock once initialized
         self._ready = False            # the model was built at initialization
         self._init_error = None        # why initialization failed
         self._failure = None           # why the model cannot continue
+        self._refused = False          # the last doStep was refused or failed (fmi2Terminated)
+        self._preview_cache = None     # (parameter values, outputs before initialization)
         self._meta: dict[int, Var] = {}  # valueReference -> Var
         self._echoed = set()           # error texts already written to stderr
+        self._native_log = None        # the native layer's logger (fmi2_attach)
         for v in self.fmi_variables:
             self._register(v)
-        self._real_output_by_vr = {vr: v.name for vr, v in self._meta.items()
-                                   if v.causality == "output" and v.type_name == "real"}
-        position = {name: k for k, name in enumerate(self._output_names)}
-        self._real_output_pos = {vr: position[name] for vr, name in self._real_output_by_vr.items()}
-        self._real_input_slot = {vr: self._input_index[v.name] for vr, v in self._meta.items()
-                                 if v.causality == "input" and v.type_name == "real"}
-        self._pickers = {}             # tuple of valueReferences -> (itemgetter, one value?) of the outputs
+        vr_of = {v.name: vr for vr, v in self._meta.items()}
+        self._store = Store(len(self._meta), [(vr_of[v.name], v.type_name) for v in self._input_vars],
+                            [(vr_of[v.name], v.type_name) for v in self._output_vars])
+        for k, v in enumerate(self._input_vars):
+            self._store.inputs[k] = _FALLBACK[v.type_name]
+        for k, v in enumerate(self._output_vars):   # what a failed initialization reads
+            self._store.outputs[k] = _FALLBACK[v.type_name]
         self._check_bundled_packages()
 
     # --- hooks a slave implements ------------------------------------------------------
@@ -131,27 +144,6 @@ class PlumbedSlave(Fmi2Slave):
         """
         return {}
 
-    def _output_now(self, name: str):
-        if self._ready or self._phase not in ("instantiated", "initialization"):
-            return self._current_outputs()[name]
-        key = tuple(self._values.items())
-        cache = getattr(self, "_preview_cache", None)
-        if cache is None or cache[0] != key:
-            try:
-                values = dict(self.preview_outputs() or {})
-            except Exception:  # noqa: BLE001 - invalid parameters: no preview, finite fallbacks
-                values = {}
-            preview = {}
-            for v in self._output_vars:
-                x = values.get(v.name)
-                if v.type_name == "boolean":
-                    preview[v.name] = bool(x) if x is not None else False
-                else:
-                    ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                    preview[v.name] = x if ok else _CAST[v.type_name](0)
-            cache = self._preview_cache = (key, preview)
-        return cache[1][name]
-
     def build_model(self) -> dict:
         """Build the model from ``self._values`` at the end of initialization.
 
@@ -160,14 +152,14 @@ class PlumbedSlave(Fmi2Slave):
         """
         raise NotImplementedError
 
-    def step_model(self, t: float, h: float, inputs: dict | list) -> dict | list:
+    def step_model(self, t: float, h: float, inputs):
         """Advance over [t, t + h] with ``inputs`` held; return the outputs at t + h.
 
         ``inputs``: the values the inputs hold, a dict by name; a slave that sets
-        :attr:`inputs_as_list` gets them as a list in :attr:`input_names` order instead
-        (the per-step path; do not keep or change it).  The outputs: a dict by name, or a
-        list in output order whose Real entries are Python floats (the per-step path;
-        Booleans may be 0.0 / 1.0 there, they are cast when read).
+        :attr:`inputs_as_list` gets them as a list of floats in :attr:`input_names`
+        order instead (the per-step path; do not keep or change it).  The outputs: a dict
+        by name, a list in output order, or None when the slave wrote them into
+        :attr:`output_buffer` itself (the per-step path of a compiled model).
 
         ``t`` and ``h`` are the master's ``currentCommunicationPoint`` (checked to be the
         FMU's time within 1e-9 max(1, |t|)) and ``communicationStepSize`` (finite, > 0);
@@ -181,7 +173,10 @@ class PlumbedSlave(Fmi2Slave):
         return {}, {}
 
     def restore_model(self, meta: dict, arrays: dict) -> None:
-        """Rebuild or reuse the model for ``self._values`` and restore ``meta``/``arrays``."""
+        """Rebuild or reuse the model for ``self._values`` and restore ``meta``/``arrays``.
+
+        Raise (ValueError, KeyError, ...) without changing the model in use when the
+        state cannot be restored: the instance must stay exactly as it was."""
         raise NotImplementedError
 
     def drop_model(self) -> None:
@@ -215,14 +210,19 @@ class PlumbedSlave(Fmi2Slave):
 
     @property
     def input_names(self) -> tuple[str, ...]:
-        """Names of the inputs, in the order of the list :meth:`step_model` gets."""
+        """Names of the inputs, in the order of the sequence :meth:`step_model` gets."""
         return self._input_names
+
+    @property
+    def output_buffer(self):
+        """The outputs' store (``array('d')``, output order) a step may write in place."""
+        return self._store.outputs
 
     def input_value(self, name: str):
         """The value an input holds now (set by the master, or :meth:`unset_input`)."""
         k = self._input_index[name]
-        if self._input_set[k]:
-            return self._inputs[k]
+        if self._store.input_set[k] or self._ready:
+            return self._input_casts[k](self._store.inputs[k])
         return self.unset_input(name)
 
     def input_values(self) -> dict:
@@ -231,23 +231,28 @@ class PlumbedSlave(Fmi2Slave):
 
     def refresh_inputs(self) -> None:
         """Read :meth:`unset_input` again for every input the master has not set (once the
-        model is built; the per-step list of the values inputs hold)."""
+        model is built; the values the store holds)."""
+        inputs, is_set = self._store.inputs, self._store.input_set
         if self._ready:
-            now = [self._inputs[k] if self._input_set[k] else self.unset_input(n)
-                   for k, n in enumerate(self._input_names)]
-        else:  # before initialization (a restored early state): only the values set count
-            now = [self._inputs[k] if self._input_set[k] else 0.0 for k in range(len(self._input_names))]
-        self._input_now = now
-        self._nonfinite = {v.name for v, x in zip(self._input_vars, now)
-                           if v.type_name == "real" and not (isinstance(x, float) and math.isfinite(x))}
+            for k, name in enumerate(self._input_names):
+                if not is_set[k]:
+                    inputs[k] = self.unset_input(name)
+        self._nonfinite = {v.name for k, v in enumerate(self._input_vars)
+                           if v.type_name == "real" and (is_set[k] or self._ready) and not math.isfinite(inputs[k])}
+        self._update_flags()
 
     def output_values(self) -> dict:
-        outputs = self._current_outputs()
-        return {n: cast(outputs[n]) for n, cast in self._output_casts}
+        return self._current_outputs()
 
     def error_messages(self, min_status: Fmi2Status = Fmi2Status.error) -> list[str]:
         """Messages of the log queue (not yet sent to the host) at or above a status."""
         return [m.msg for m in self.log_queue if int(m.status) >= int(min_status)]
+
+    def _update_flags(self) -> None:
+        """What the native layer may do without Python (see :mod:`fmi_plumbing.store`)."""
+        flags = self._store.flags
+        flags[FAST_GET] = 1 if self._ready else 0
+        flags[FAST_SET] = 1 if (self._ready and self._phase == "initialized" and not self._nonfinite) else 0
 
     # --- registration ------------------------------------------------------------------
     def _register(self, v: Var) -> None:
@@ -294,12 +299,25 @@ class PlumbedSlave(Fmi2Slave):
                          f"({here}): it was imported before the FMU loaded", Fmi2Status.warning)
 
     # --- logging -----------------------------------------------------------------------
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: str | None = None, debug=None):
+        """A message to the host's logger: at once through the native layer, else queued
+        for pythonfmu (which sends its queue after each callback)."""
+        native = self._native_log
+        if native is None:
+            super().log(msg, status, category)
+            return
+        if category is None:
+            category = f"logStatus{Fmi2Status(int(status)).name.capitalize()}"
+            if category not in self.log_categories:
+                category = "logAll"
+        native(int(status), category, str(msg))
+
     def _error(self, msg: str, status: Fmi2Status = Fmi2Status.error) -> None:
         self.log(msg, status)
         # pythonfmu 0.7 drops every log message when the host instantiated without
-        # loggingOn (FMPy's default): errors also go to stderr, once per text
-        if status in (Fmi2Status.error, Fmi2Status.fatal) and msg not in self._echoed \
-                and os.environ.get(_STDERR_SWITCH, "1") != "0":
+        # loggingOn (FMPy's default): under it errors also go to stderr, once per text
+        if self._native_log is None and status in (Fmi2Status.error, Fmi2Status.fatal) \
+                and msg not in self._echoed and os.environ.get(_STDERR_SWITCH, "1") != "0":
             self._echoed.add(msg)
             try:
                 sys.stderr.write(f"{self.fmu_name} [{self.instance_name}] error: {msg}\n")
@@ -307,175 +325,175 @@ class PlumbedSlave(Fmi2Slave):
             except Exception:  # noqa: BLE001 - no stderr in some hosts
                 pass
 
-    def _crash(self, where: str) -> None:
+    def _crash(self, where: str) -> int:
         self._error(f"{where}: unexpected {traceback.format_exc()}")
+        return ERROR
 
-    # --- setters and getters -----------------------------------------------------------
-    def _set_value(self, vr: int, kind: str, value) -> None:
-        v = self._meta[vr]
+    # --- native protocol: attach ---------------------------------------------------------
+    def fmi2_attach(self, log, logging_on: bool = False) -> Store:
+        """Called once by the native FMI layer after instantiation: ``log(status,
+        category, message)`` sends a message to the host's logger (the layer filters by
+        the categories the host enabled).  Returns the store the layer reads and writes."""
+        self._native_log = log
+        return self._store
+
+    # --- native protocol: values -------------------------------------------------------
+    def fmi2_set(self, kind: str, vrs, values) -> int:
+        """fmi2Set<kind> (``kind``: real, integer, boolean, string); the worst status."""
+        worst = OK
+        for vr, value in zip(vrs, values):
+            try:
+                status = self._set_value(vr, kind, value)
+            except Exception:  # noqa: BLE001
+                status = self._crash(f"fmi2Set{kind.capitalize()}(valueReference {vr})")
+            worst = max(worst, status)
+        return worst
+
+    def _set_value(self, vr: int, kind: str, value) -> int:
+        v = self._meta.get(vr)
+        if v is None:
+            self._error(f"fmi2Set{kind.capitalize()}: no variable with valueReference {vr}")
+            return ERROR
         name = v.name
         if v.type_name != kind:
-            self._error(f"set{kind.capitalize()}: variable {name!r} (valueReference {vr}) is "
+            self._error(f"fmi2Set{kind.capitalize()}: variable {name!r} (valueReference {vr}) is "
                         f"{v.type_name}, not {kind}; value ignored")
-            return
+            return ERROR
         value = _CAST[kind](value)
         if v.causality == "parameter":
-            if self._phase in ("instantiated", "initialization"):
-                self._values[name] = value
-            elif v.tunable and self._ready:
-                try:
-                    self.tune(name, value)
-                except ValueError as exc:
-                    self._error(f"{name} = {value!r} refused (kept {self._values[name]!r}): {exc}")
-                    return
-                self._values[name] = value
-                self.refresh_inputs()
-            elif not same_value(value, self._values[name]):
-                self._error(f"{name} is a fixed parameter: it cannot change after initialization "
-                            f"(kept {self._values[name]!r}, ignored {value!r}); {self.fixed_parameter_hint}")
-        elif v.causality == "input":
-            if kind == "real" and not math.isfinite(value):
-                self._error(f"input {name} = {value!r} is not finite: the next doStep will be "
-                            f"refused until a finite value is set")
-            k = self._input_index[name]
-            before_init = self._phase in ("instantiated", "initialization")
-            if before_init and not self._input_set[k] and same_value(value, self.declared_input_start(name)):
-                # a master applying every start value: not an override
-                return
-            self._inputs[k] = self._input_now[k] = value
-            self._input_set[k] = True
-            if kind == "real" and not math.isfinite(value):
-                self._nonfinite.add(name)
-            else:
-                self._nonfinite.discard(name)
-        else:
-            self._error(f"{name} is an output: it cannot be set (value {value!r} ignored)")
+            return self._set_parameter(v, value)
+        if v.causality == "input":
+            return self._set_input(v, value)
+        self._error(f"{name} is an output: it cannot be set (value {value!r} ignored)")
+        return ERROR
 
-    def _set(self, kind, vrs, values):
-        for vr, value in zip(vrs, values):
-            self._set_one(kind, vr, value)
-
-    def _set_one(self, kind, vr, value) -> None:
-        try:
-            if vr not in self._meta:
-                self._error(f"set{kind.capitalize()}: no variable with valueReference {vr}")
-                return
-            self._set_value(vr, kind, value)
-        except Exception:  # noqa: BLE001
-            self._crash(f"set{kind.capitalize()}(valueReference {vr})")
-
-    def _get(self, kind, vrs):
-        if self._ready and kind == "real":
-            # outputs after initialization, read straight from their store (a step's list:
-            # get_real's pickers); anything else takes the checked path below
+    def _set_parameter(self, v: Var, value) -> int:
+        name = v.name
+        if self._phase in _BEFORE_INIT:
+            self._values[name] = value      # checked, with every other, when initialization ends
+            return OK
+        if v.tunable and self._ready and self._phase == "initialized":
             try:
-                names = self._real_output_by_vr
-                outputs = self._current_outputs()
-                return [float(outputs[names[vr]]) for vr in vrs]
-            except (KeyError, TypeError, ValueError):
-                pass
-        out = []
+                self.tune(name, value)
+            except ValueError as exc:
+                self._error(f"{name} = {value!r} refused (kept {self._values[name]!r}): {exc}")
+                return ERROR
+            self._values[name] = value
+            self.refresh_inputs()
+            return OK
+        if same_value(value, self._values[name]):
+            return OK
+        what = "a fixed parameter: it cannot change after initialization" if not v.tunable else \
+            f"tunable only at communication points of an initialized FMU (phase {self._phase!r})"
+        self._error(f"{name} is {what} (kept {self._values[name]!r}, ignored {value!r}); "
+                    f"{self.fixed_parameter_hint}")
+        return ERROR
+
+    def _set_input(self, v: Var, value) -> int:
+        name = v.name
+        k = self._input_index[name]
+        store = self._store
+        if self._phase in _BEFORE_INIT and not store.input_set[k] \
+                and same_value(value, self.declared_input_start(name)):
+            return OK                       # a master applying every start value: not an override
+        store.inputs[k] = value
+        store.input_set[k] = 1
+        if v.type_name == "real" and not math.isfinite(value):
+            self._nonfinite.add(name)
+            self._update_flags()
+            self.log(f"input {name} = {value!r} is not finite: the next doStep will be refused until a "
+                     "finite value is set", Fmi2Status.warning)
+            return WARNING
+        if name in self._nonfinite:
+            self._nonfinite.discard(name)
+            self._update_flags()
+        return OK
+
+    def fmi2_get(self, kind: str, vrs) -> tuple[int, list]:
+        """fmi2Get<kind>: (worst status, values)."""
+        out, worst = [], OK
         for vr in vrs:
             try:
                 v = self._meta.get(vr)
                 if v is None or v.type_name != kind:
                     what = f"is {v.type_name}" if v else "does not exist"
-                    self._error(f"get{kind.capitalize()}: valueReference {vr} {what}")
+                    self._error(f"fmi2Get{kind.capitalize()}: valueReference {vr} {what}")
                     out.append(_FALLBACK[kind])
+                    worst = ERROR
                     continue
                 out.append(_CAST[kind](self.vars[vr].getter()))
             except Exception:  # noqa: BLE001
-                self._crash(f"get{kind.capitalize()}(valueReference {vr})")
+                worst = self._crash(f"fmi2Get{kind.capitalize()}(valueReference {vr})")
                 out.append(_FALLBACK[kind])
-        return out
+        return worst, out
 
-    def set_real(self, vrs, values):
-        # the hot path (every step): a finite float for a Real input once initialized goes
-        # straight to its slot; anything else takes the checked path of _set_value
-        try:
-            fast = self._phase == "initialized" and not self._nonfinite
-            slots, inputs, now, is_set = self._real_input_slot, self._inputs, self._input_now, self._input_set
-            for vr, value in zip(vrs, values):
-                k = slots.get(vr, -1) if fast else -1
-                if k >= 0 and type(value) is float and value - value == 0.0:
-                    inputs[k] = now[k] = value
-                    is_set[k] = True
-                else:
-                    self._set_one("real", vr, value)
-                    fast = fast and not self._nonfinite
-        except Exception:  # noqa: BLE001
-            self._crash("setReal")
-
-    def set_integer(self, vrs, values):
-        self._set("integer", vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self._set("boolean", vrs, values)
-
-    def set_string(self, vrs, values):
-        self._set("string", vrs, values)
-
-    def get_real(self, vrs):
-        # the hot path (every step): Real outputs of a step's list, picked by one
-        # itemgetter per request (cached); anything else takes the checked path of _get
-        seq = self._output_seq
-        if seq is not None:
+    def _output_now(self, name: str):
+        if self._ready or self._phase not in _BEFORE_INIT:
+            k = self._output_names.index(name)
+            return self._output_casts[k](self._store.outputs[k])
+        key = tuple(self._values.items())
+        cache = self._preview_cache
+        if cache is None or cache[0] != key:
             try:
-                key = tuple(vrs)
-                picker = self._pickers.get(key)
-                if picker is None:
-                    picker = self._picker(key)
-                if picker is not False:
-                    pick, single = picker
-                    return [pick(seq)] if single else list(pick(seq))
-            except Exception:  # noqa: BLE001
-                pass
-        return self._get("real", vrs)
+                values = dict(self.preview_outputs() or {})
+            except Exception:  # noqa: BLE001 - invalid parameters: no preview, finite fallbacks
+                values = {}
+            preview = {}
+            for v in self._output_vars:
+                x = values.get(v.name)
+                if v.type_name == "boolean":
+                    preview[v.name] = bool(x) if x is not None else False
+                else:
+                    ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    preview[v.name] = x if ok else _CAST[v.type_name](0)
+            cache = self._preview_cache = (key, preview)
+        return cache[1][name]
 
-    def _picker(self, key: tuple):
-        """(itemgetter, one value?) of the Real outputs ``key``, or False if one is not."""
-        pos = self._real_output_pos
-        picker = (itemgetter(*[pos[vr] for vr in key]), len(key) == 1) \
-            if key and all(vr in pos for vr in key) else False
-        if len(self._pickers) < 64:
-            self._pickers[key] = picker
-        return picker
+    def _current_outputs(self) -> dict:
+        """The outputs by name, cast to their types (from the store)."""
+        return {n: cast(x) for n, cast, x in zip(self._output_names, self._output_casts, self._store.outputs)}
 
-    def get_integer(self, vrs):
-        return self._get("integer", vrs)
+    def _store_outputs(self, values) -> None:
+        """A step's outputs into the store: a dict by name, a list in output order, or None
+        (the slave wrote them into :attr:`output_buffer`)."""
+        if values is None:
+            return
+        if isinstance(values, dict):
+            values = [values[name] for name in self._output_names]
+        elif len(values) != len(self._output_names):
+            raise StepFailed(f"the model gave {len(values)} outputs, expected {len(self._output_names)}")
+        self._store.set_outputs(values)
 
-    def get_boolean(self, vrs):
-        return self._get("boolean", vrs)
-
-    def get_string(self, vrs):
-        return self._get("string", vrs)
-
-    # --- life cycle --------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+    # --- native protocol: life cycle -----------------------------------------------------
+    def fmi2_setup_experiment(self, start_time, stop_time=None, tolerance=None) -> int:
         try:
             if self._phase != "instantiated":
-                self._error("fmi2SetupExperiment is only allowed before initialization (ignored)")
-            elif not math.isfinite(start_time):
-                self._error(f"fmi2SetupExperiment: start time {start_time!r} is not finite (ignored)")
-            else:
-                self._t0 = float(start_time)
+                self._error(f"fmi2SetupExperiment is only allowed before initialization (phase "
+                            f"{self._phase!r}; ignored)")
+                return ERROR
+            if not math.isfinite(start_time):
+                self._error(f"fmi2SetupExperiment: startTime = {start_time!r} s is not finite (ignored)")
+                return ERROR
+            self._t0 = float(start_time)
+            return OK
         except Exception:  # noqa: BLE001
-            self._crash("fmi2SetupExperiment")
+            return self._crash("fmi2SetupExperiment")
 
-    def enter_initialization_mode(self):
+    def fmi2_enter_initialization_mode(self) -> int:
         try:
-            if self._phase == "instantiated":
-                self._phase = "initialization"
-            else:
+            if self._phase != "instantiated":
                 self._error(f"fmi2EnterInitializationMode in phase {self._phase!r} (ignored)")
+                return ERROR
+            self._phase = "initialization"
+            return OK
         except Exception:  # noqa: BLE001
-            self._crash("fmi2EnterInitializationMode")
+            return self._crash("fmi2EnterInitializationMode")
 
-    def exit_initialization_mode(self):
+    def fmi2_exit_initialization_mode(self) -> int:
         try:
-            if self._phase not in ("instantiated", "initialization"):
+            if self._phase not in _BEFORE_INIT:
                 self._error(f"fmi2ExitInitializationMode in phase {self._phase!r} (ignored)")
-                return
+                return ERROR
             self._phase = "initialized"
             self._time = self._t0
             try:
@@ -483,156 +501,249 @@ class PlumbedSlave(Fmi2Slave):
             except InitializationError as exc:
                 self._init_error = str(exc)
                 self._error(f"{self.fmu_name} instance {self.instance_name!r}: initialization failed: {exc}")
-                return
+                return ERROR
             except Exception as exc:  # noqa: BLE001 - SimulationError, ValueError, ...
                 self._init_error = f"{type(exc).__name__}: {exc}"
                 self._error(f"{self.fmu_name} instance {self.instance_name!r}: initialization failed: the model "
                             f"could not be built: {self._init_error}\n{traceback.format_exc()}")
-                return
+                return ERROR
             self._ready = True
             self._store_outputs(outputs)
             self.refresh_inputs()
+            return OK
         except Exception:  # noqa: BLE001
             self._init_error = "unexpected error (see the log)"
-            self._crash("fmi2ExitInitializationMode")
+            self._ready = False
+            self._update_flags()
+            return self._crash("fmi2ExitInitializationMode")
 
-    def _current_outputs(self) -> dict:
-        """The outputs as a dict (built from the list a step stored, when it stored one)."""
-        if self._outputs_stale:
-            self._outputs = dict(zip(self._output_names, self._output_seq))
-            self._outputs_stale = False
-        return self._outputs
-
-    def _store_outputs(self, values) -> None:
-        # cast when read (getters, FMU state), not at every step.  ``values``: a dict by
-        # name, or (the hot path of a model that has them so) a list in _output_names order
-        if isinstance(values, list):
-            if len(values) != len(self._output_names):
-                raise StepFailed(f"the model gave {len(values)} outputs, expected {len(self._output_names)}")
-            self._output_seq = values
-            self._outputs_stale = True
-            return
-        self._output_seq = None
-        self._outputs_stale = False
-        self._outputs = {name: values[name] for name in self._output_names}
-
-    def do_step(self, current_time, step_size):
+    def fmi2_do_step(self, current_time, step_size, no_set_prior=True) -> int:
         # the hot path: one condition for a well-formed step of a ready model (NaN and inf
         # fail every comparison), the messages only when it is not
         try:
             now = self._time
             tolerance = 1e-9 * (now if now > 1.0 else (-now if now < -1.0 else 1.0))   # 1e-9 max(1, |now|)
-            if not (self._ready and self._failure is None and not self._nonfinite and self._phase != "terminated"
+            if not (self._ready and self._failure is None and not self._nonfinite and self._phase == "initialized"
                     and 0.0 < step_size < _INF and -tolerance <= current_time - now <= tolerance):
+                self._refused = True
                 return self._refuse_step(current_time, step_size)
-            inputs = self._input_now if self.inputs_as_list else dict(zip(self._input_names, self._input_now))
+            if self.inputs_as_list:
+                inputs = self._store.inputs.tolist()
+            else:
+                inputs = {n: c(x) for n, c, x in zip(self._input_names, self._input_casts, self._store.inputs)}
             outputs = self.step_model(current_time, step_size, inputs)
             self._time = current_time + step_size  # the master's next communication point
-            self._store_outputs(outputs)
-            return True
+            if outputs is not None:                # None: the model wrote them into the store
+                self._store_outputs(outputs)
+            self._refused = False
+            return OK
         except StepRefused as exc:
+            self._refused = True
             self._error(f"doStep refused: {exc}", Fmi2Status.discard)
-            return False
+            return DISCARD
         except StepFailed as exc:
+            self._refused = True
             self._failure = str(exc)
             self._error(f"doStep from t = {current_time!r} s failed: {exc}")
-            return False
+            return DISCARD
         except Exception:  # noqa: BLE001
+            self._refused = True
             self._failure = "unexpected error in doStep (see the log)"
-            self._crash("fmi2DoStep")
-            return False
+            return self._crash("fmi2DoStep")
 
-    def _refuse_step(self, current_time, step_size) -> bool:
-        """Log why a doStep cannot run (the checks of the hot path, one by one); False."""
+    def _refuse_step(self, current_time, step_size) -> int:
+        """Log why a doStep cannot run (the checks of the hot path, one by one): fmi2Error
+        for a call the state machine forbids, fmi2Discard for a step that cannot be done."""
         if not self._ready:
             if self._init_error is not None:
                 self._error(f"doStep refused: initialization failed: {self._init_error}")
             else:
                 self._error(f"doStep refused in phase {self._phase!r}: call fmi2ExitInitializationMode first")
-            return False
+            return ERROR
         if self._phase == "terminated":
             self._error("doStep refused: the FMU was terminated (fmi2Reset to start again)")
-            return False
+            return ERROR
         if self._failure is not None:
             self._error(f"doStep refused: an earlier step failed ({self._failure}); restore a saved "
                         "state with fmi2SetFMUstate or fmi2Reset")
-            return False
+            return ERROR
         if not (math.isfinite(step_size) and step_size > 0.0):
-            self._error(f"doStep refused: communicationStepSize = {step_size!r} must be a finite "
+            self._error(f"doStep refused: communicationStepSize = {step_size!r} s must be a finite "
                         "number > 0", Fmi2Status.discard)
-            return False
+            return DISCARD
         if self._nonfinite:
-            bad = [f"{n} = {self._input_now[k]!r}" for k, n in enumerate(self._input_names) if n in self._nonfinite]
+            bad = [f"{n} = {self._store.inputs[k]!r}" for k, n in enumerate(self._input_names)
+                   if n in self._nonfinite]
             self._error(f"doStep refused: non-finite input(s) {', '.join(bad)}", Fmi2Status.discard)
-            return False
+            return DISCARD
         now = self._time
         self._error(f"doStep refused: currentCommunicationPoint = {current_time!r} s is not the "
                     f"FMU's time {now!r} s (steps must follow each other; use "
                     "fmi2SetFMUstate to go back)", Fmi2Status.discard)
-        return False
+        return DISCARD
 
-    def terminate(self):
-        try:
-            self._phase = "terminated"
-        except Exception:  # noqa: BLE001
-            self._crash("fmi2Terminate")
+    def fmi2_terminate(self) -> int:
+        self._phase = "terminated"
+        self._update_flags()
+        return OK
 
-    # --- FMU state ---------------------------------------------------------------------
-    def _get_fmu_state(self):
+    def fmi2_status(self, kind: str):
+        """fmi2Get*Status: ``last_successful_time`` (the FMU's time: the end of the last
+        step done), ``terminated`` (True after a refused or failed step, until one
+        succeeds: the slave cannot go on without the master changing something).
+        Returns (status, value); fmi2Discard for a status this FMU does not provide."""
+        if kind == "last_successful_time":
+            return OK, float(self._time if self._phase not in _BEFORE_INIT else self._t0)
+        if kind == "terminated":
+            return OK, bool(self._refused or self._failure is not None or self._phase == "terminated")
+        return DISCARD, None
+
+    # --- native protocol: FMU state ------------------------------------------------------
+    def fmi2_get_fmu_state(self):
+        """(status, state): every variable value, the phase and clock, the model's state."""
         try:
+            store = self._store
             meta = {
                 "values": dict(self._values),
-                "inputs": dict(zip(self._input_names, self._inputs)),
-                "input_set": dict(zip(self._input_names, self._input_set)),
-                "outputs": {n: cast(o[n]) for o in (self._current_outputs(),) for n, cast in self._output_casts},
-                "phase": self._phase, "t0": self._t0, "time": self._time,
+                "inputs": {n: c(x) for n, c, x in zip(self._input_names, self._input_casts, store.inputs)},
+                "input_set": {n: bool(x) for n, x in zip(self._input_names, store.input_set)},
+                "outputs": self._current_outputs(),
+                "phase": self._phase, "t0": self._t0, "time": self._time, "refused": self._refused,
                 "init_error": self._init_error, "failure": self._failure, "ready": self._ready,
             }
             model_meta, arrays = self.model_state() if self._ready else ({}, {})
             meta["model"] = model_meta
-            return {"meta": meta, "arrays": dict(arrays)}
+            return OK, {"meta": meta, "arrays": dict(arrays)}
         except Exception:  # noqa: BLE001
-            self._crash("fmi2GetFMUstate")
-            return {"invalid": "the state could not be captured (see the log)"}
+            return self._crash("fmi2GetFMUstate"), None
 
-    def _set_fmu_state(self, state):
+    def fmi2_set_fmu_state(self, state) -> int:
+        """Restore a state of :meth:`fmi2_get_fmu_state`; one that cannot be restored is
+        refused with fmi2Error and leaves the instance exactly as it was."""
         try:
-            self._restore(state)
+            return self._restore(state)
         except Exception:  # noqa: BLE001
-            self._failure = "fmi2SetFMUstate failed (see the log)"
-            self._crash("fmi2SetFMUstate")
+            return self._crash("fmi2SetFMUstate (the instance is unchanged)")
 
-    def _restore(self, state):
-        if not isinstance(state, dict) or "invalid" in state or "meta" not in state:
+    def _restore(self, state) -> int:
+        if not isinstance(state, dict) or "meta" not in state or "invalid" in state:
             why = state.get("invalid") if isinstance(state, dict) else "not a state of this FMU"
-            self._failure = f"fmi2SetFMUstate got an unusable state: {why}"
-            self._error(f"{self._failure}; doStep is refused until a valid state is set or fmi2Reset")
-            return
-        meta, arrays = state["meta"], state["arrays"]
+            self._error(f"fmi2SetFMUstate refused an unusable state ({why}); the instance is unchanged")
+            return ERROR
+        try:
+            restored = self._read_state(state["meta"])
+        except (KeyError, TypeError, ValueError) as exc:
+            self._error(f"fmi2SetFMUstate refused a malformed state ({type(exc).__name__}: {exc}); "
+                        "the instance is unchanged")
+            return ERROR
+        old_values = self._values
+        self._values = restored["values"]       # restore_model builds from them
+        try:
+            if restored["ready"]:
+                self.restore_model(state["meta"]["model"], state.get("arrays", {}))
+            else:
+                self.drop_model()
+        except Exception as exc:  # noqa: BLE001 - restore_model left the model as it was
+            self._values = old_values
+            self._error(f"fmi2SetFMUstate refused the state: the model cannot take it ({type(exc).__name__}: "
+                        f"{exc}); the instance is unchanged")
+            return ERROR
+        store = self._store
+        for k, (x, is_set) in enumerate(zip(restored["inputs"], restored["input_set"])):
+            store.inputs[k] = x
+            store.input_set[k] = is_set
+        store.set_outputs(restored["outputs"])
+        for key in ("ready", "phase", "t0", "time", "init_error", "failure", "refused"):
+            setattr(self, "_" + key, restored[key])
+        self.refresh_inputs()
+        return OK
+
+    def _read_state(self, meta: dict) -> dict:
+        """Every scalar of a state's metadata, checked and cast (raises on anything wrong)."""
         values = meta["values"]
         names = {v.name for v in self._params}
         if set(values) != names:
-            self._failure = (f"fmi2SetFMUstate: the state belongs to another set of parameters "
-                             f"(missing {sorted(names - set(values))}, unknown {sorted(set(values) - names)})")
-            self._error(self._failure)
-            return
-        self._values = {v.name: _CAST[v.type_name](values[v.name]) for v in self._params}
-        if meta["ready"]:
-            self.restore_model(meta["model"], arrays)
-        else:
-            self.drop_model()
-        self._ready = bool(meta["ready"])
-        self._inputs = [_CAST[v.type_name](meta["inputs"][v.name]) for v in self._input_vars]
-        self._input_set = [bool(meta["input_set"][v.name]) for v in self._input_vars]
-        self._outputs = {v.name: _CAST[v.type_name](meta["outputs"][v.name]) for v in self._output_vars}
-        self._output_seq = None
-        self._outputs_stale = False
-        self._phase = str(meta["phase"])
-        self._t0 = float(meta["t0"])
-        self._time = float(meta["time"])
-        self._init_error = meta["init_error"]
-        self._failure = meta["failure"]
-        self.refresh_inputs()
+            raise ValueError(f"the state belongs to another set of parameters (missing "
+                             f"{sorted(names - set(values))}, unknown {sorted(set(values) - names)})")
+        phase = str(meta["phase"])
+        if phase not in _PHASES:
+            raise ValueError(f"unknown phase {phase!r}")
+        return {
+            "values": {v.name: _CAST[v.type_name](values[v.name]) for v in self._params},
+            "inputs": [_CAST[v.type_name](meta["inputs"][v.name]) for v in self._input_vars],
+            "input_set": [1 if meta["input_set"][v.name] else 0 for v in self._input_vars],
+            "outputs": [_CAST[v.type_name](meta["outputs"][v.name]) for v in self._output_vars],
+            "ready": bool(meta["ready"]), "phase": phase, "t0": float(meta["t0"]), "time": float(meta["time"]),
+            "init_error": meta["init_error"], "failure": meta["failure"], "refused": bool(meta.get("refused", False)),
+        }
+
+    def fmi2_serialize(self, state):
+        """(status, bytes) of a state (:func:`fmi_plumbing.state.state_to_bytes`)."""
+        if not isinstance(state, dict) or "meta" not in state:
+            self._error("fmi2SerializeFMUstate: not a state of this FMU")
+            return ERROR, b""
+        try:
+            return OK, state_to_bytes(state)
+        except Exception as exc:  # noqa: BLE001
+            self._error(f"fmi2SerializeFMUstate failed: {type(exc).__name__}: {exc}")
+            return ERROR, b""
+
+    def fmi2_deserialize(self, data: bytes):
+        """(status, state) from bytes; malformed bytes give fmi2Error and no state."""
+        try:
+            return OK, state_from_bytes(data)
+        except Exception as exc:  # noqa: BLE001
+            self._error(f"fmi2DeSerializeFMUstate: the serialized state cannot be read: {exc}")
+            return ERROR, None
+
+    # --- pythonfmu's callbacks: the native protocol, statuses dropped ---------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.fmi2_setup_experiment(start_time, stop_time, tolerance)
+
+    def enter_initialization_mode(self):
+        self.fmi2_enter_initialization_mode()
+
+    def exit_initialization_mode(self):
+        self.fmi2_exit_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        return self.fmi2_do_step(current_time, step_size) <= WARNING
+
+    def terminate(self):
+        self.fmi2_terminate()
+
+    def set_real(self, vrs, values):
+        self.fmi2_set("real", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self.fmi2_set("integer", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self.fmi2_set("boolean", vrs, values)
+
+    def set_string(self, vrs, values):
+        self.fmi2_set("string", vrs, values)
+
+    def get_real(self, vrs):
+        return self.fmi2_get("real", vrs)[1]
+
+    def get_integer(self, vrs):
+        return self.fmi2_get("integer", vrs)[1]
+
+    def get_boolean(self, vrs):
+        return self.fmi2_get("boolean", vrs)[1]
+
+    def get_string(self, vrs):
+        return self.fmi2_get("string", vrs)[1]
+
+    def _get_fmu_state(self):
+        status, state = self.fmi2_get_fmu_state()
+        return state if status <= WARNING else {"invalid": "the state could not be captured (see the log)"}
+
+    def _set_fmu_state(self, state):
+        if self.fmi2_set_fmu_state(state) > WARNING and isinstance(state, dict) and "invalid" in state:
+            # pythonfmu cannot return fmi2Error: an unusable state it deserialized refuses the steps
+            self._failure = f"fmi2SetFMUstate got an unusable state: {state['invalid']}"
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:

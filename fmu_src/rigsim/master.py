@@ -424,8 +424,15 @@ class Master:
                 for s in self._slots:
                     s.get_outputs()
             stage = "exitInitializationMode"
+            refused = []     # every component's refusal at once (each names its parameters)
             for s in self._slots:
-                s.fmu.exitInitializationMode()
+                try:
+                    s.fmu.exitInitializationMode()
+                except FMICallException as exc:
+                    refused.append((s, exc))
+            if refused:
+                self._check_logs("initialization")     # the components' own messages
+                raise refused[0][1]
             for s in self._slots:
                 s.get_outputs()
             self._check_logs("initialization")
