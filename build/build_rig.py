@@ -9,8 +9,11 @@
 Inputs: ``drillstring.fmu`` (``build/build_fmu.py``; built if missing) and the controller
 FMUs in ``out/rig/`` (``build/build_controllers.py``; built if missing). Each SSP holds
 ``SystemStructure.ssd``, one ``resources/<component>.ssv`` per component (parameter set
-``rig``: the tunings of ``rig_control.tuning`` and the scenario's tables) and the FMUs;
-see :mod:`rigsim.rig` for the layout. ``out/`` is git-ignored.
+``rig``: the tunings of ``rig_control.tuning``, the scenario's tables as Real breakpoints,
+the string's modes as Integer codes) and the FMUs; see :mod:`rigsim.rig` for the layout.
+The SSPs are portable: only Real, Integer and Boolean values, OMSimulator's fixed-step
+annotation in the SSD, and the SSD's description says how to ask Ecos for the set
+(``ecos simulate --path rig_pi.ssp --parameterSet rig ...``). ``out/`` is git-ignored.
 """
 from __future__ import annotations
 

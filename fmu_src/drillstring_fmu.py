@@ -5,8 +5,8 @@ plumbing (life cycle, errors, state, units, modelDescription, pythonfmu work-aro
 is :mod:`fmi_plumbing`, bundled beside this script.
 
 * every parameter of :data:`drillstring.params.SCHEMA` is an FMI parameter named by its
-  dotted schema path (``mud.k_f``; String for the fields of kind str, e.g.
-  ``top_drive.mode``), variability ``fixed``: the modal reference and the steady state
+  dotted schema path (``mud.k_f``; the mode switches, fields of kind str with choices,
+  e.g. ``top_drive.mode``, are Integer codes: index in the field's choices), variability ``fixed``: the modal reference and the steady state
   depend on all of them, so they are read once, when initialization ends.  The
   operating point (``operating.omega``, ``operating.wob``) is tunable: it moves the
   values the unset inputs hold (:meth:`Simulator.set_operating_point`);
@@ -58,9 +58,10 @@ _NAN = float("nan")
 
 
 def _parameter(f) -> Var:
-    choices = getattr(f, "choices", None)
-    text = f"{f.description} (one of: {', '.join(choices)})" if choices else f.description
-    return Var(f.path, "parameter", f.kind, f.unit, text, start=f.default, tunable=f.path in TUNABLE)
+    # a mode switch (a str field with choices) is an Integer code at the FMI boundary, its
+    # description listing the codes ("codes: 0 = speed, 1 = torque"); the model keeps names
+    return Var(f.path, "parameter", f.kind, f.unit, f.description, start=f.default,
+               tunable=f.path in TUNABLE, choices=tuple(getattr(f, "choices", ()) or ()))
 
 
 VARIABLES = (tuple(_parameter(f) for g in SCHEMA for f in g.fields)

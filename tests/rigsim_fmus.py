@@ -187,6 +187,16 @@ def rig_ssps(tmp_path_factory) -> dict:
 
     Controller FMUs: ``$RIG_FMU_DIR`` if set, else built by ``build/build_controllers.py``.
     """
+    from rigsim.rig import CONTROLLERS, write_rig_ssp
+
+    fmus = rig_fmus(tmp_path_factory)
+    dest = tmp_path_factory.mktemp("rig_ssp")
+    return {c: write_rig_ssp(dest / f"rig_{c}.ssp", c, fmus) for c in CONTROLLERS}
+
+
+def rig_fmus(tmp_path_factory) -> dict:
+    """Component or law -> FMU path of every FMU a rig uses (``rigsim.rig.FMU_FILES``, the
+    advisor's too if built); skips without the controllers (see :func:`rig_ssps`)."""
     import importlib.util
 
     import pytest
@@ -204,9 +214,28 @@ def rig_ssps(tmp_path_factory) -> dict:
         proc = subprocess.run([sys.executable, str(script), "--dest", str(fmu_dir)], cwd=ROOT,
                               env=clean_env(), capture_output=True, text=True, timeout=900)
         assert proc.returncode == 0, f"controller build failed:\n{proc.stdout}\n{proc.stderr}"
-    from rigsim.rig import CONTROLLERS, FMU_FILES, write_rig_ssp
+    from rigsim.rig import FMU_FILES
 
     fmus = {k: fmu_dir / v for k, v in FMU_FILES.items() if k != "drillstring"}
     fmus["drillstring"] = drillstring_fmu(tmp_path_factory)
-    dest = tmp_path_factory.mktemp("rig_ssp")
-    return {c: write_rig_ssp(dest / f"rig_{c}.ssp", c, fmus) for c in CONTROLLERS}
+    return fmus
+
+
+# --- the Ecos command line, a non-Python host ----------------------------------------------
+def ecos_cli_env(**extra) -> dict:
+    """Environment for running the ``ecos`` CLI on this project's FMUs: the ONE place that
+    says what a non-Python host needs today (pythonfmu 0.7's library takes Python from the
+    host process: libpython preloaded, and the first ``python3`` on PATH is the FMUs'
+    Python, so this venv's ``bin`` goes first) and what the Ecos wheel needs (``libtbb.so.12``
+    from the ``tbb`` wheel, in ``<venv>/lib``, on ``LD_LIBRARY_PATH``). A native FMI layer
+    that starts Python itself will make the preload unnecessary: change only this."""
+    import sysconfig
+
+    env = clean_env(**extra)
+    venv_lib = Path(sys.prefix) / "lib"
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(x for x in (str(venv_lib), env.get("LD_LIBRARY_PATH")) if x)
+    libpython = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("INSTSONAME") or "")
+    if libpython.is_file():
+        env["LD_PRELOAD"] = " ".join(x for x in (str(libpython), env.get("LD_PRELOAD")) if x)
+    env["PATH"] = os.pathsep.join(x for x in (str(Path(sys.executable).parent), env.get("PATH")) if x)
+    return env

@@ -90,7 +90,7 @@ def plain_trace(law: str) -> tuple[dict, list[dict]]:
 
 # --- the subprocess harness -------------------------------------------------------------
 _PRELUDE = r'''
-import json, math, os, sys
+import json, math, os, re, sys
 from ctypes import byref
 from pathlib import Path
 
@@ -128,6 +128,10 @@ class Unit:
         self.var = {v.name: v for v in self.md.modelVariables}
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
+        # mode-like Integer parameters: "(codes: 0 = speed, 1 = torque)" in the description
+        self.codes = {v.name: {n: int(c) for c, n in re.findall(r"(\d+) = (\w+)",
+                                                                re.findall(r"\(codes: ([^()]*)\)", v.description)[-1])}
+                      for v in self.md.modelVariables if v.type == "Integer" and "(codes: " in (v.description or "")}
         self.unzip = os.path.abspath(extract(path, unzipdir=os.path.abspath(f"unzipped_{law}")))
         EXTRACTED.append(self.unzip)
 
@@ -143,7 +147,7 @@ class Unit:
             if kind == "Real":
                 s.setReal(vr, [float(value)])
             elif kind == "Integer":
-                s.setInteger(vr, [int(value)])
+                s.setInteger(vr, [self.codes[name][value] if isinstance(value, str) else int(value)])
             elif kind == "Boolean":
                 s.setBoolean(vr, [bool(value)])
             else:
@@ -228,8 +232,11 @@ def run_fmus(tmp_path: Path, spec: dict, body: str, **env) -> dict:
 
 
 def _spec(fmus, laws=None, settings=None) -> dict:
+    """``settings`` as the FMUs take them (default: SETTINGS through each law's
+    ``fmi_values``, e.g. the set-point tables as breakpoints)."""
+    given = settings or {law: LAWS[law].fmi_values(SETTINGS[law]) for law in SETTINGS}
     return {"cases": {law: {"fmu": fmus[law], "h": H, "t0": T0, "n": N_STEPS,
-                            "settings": (settings or SETTINGS)[law],
+                            "settings": given[law],
                             "inputs": [_inputs(law, k) for k in range(N_STEPS)]}
                       for law in (laws or CONTROLLERS)}}
 
@@ -252,9 +259,10 @@ def test_model_description_maps_the_law(fmus, law):
     var = {v.name: v for v in md.modelVariables}
     units = {u.name: u for u in md.unitDefinitions}
     kinds = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
-    for s in cls.settings:
+    for s in cls.fmi_parameters():   # the settings, or their FMI face (setpoints: breakpoints)
         v = var[s.name]
-        assert (v.causality, v.variability, v.initial, v.type) == ("parameter", "fixed", "exact", kinds[s.kind])
+        kind = "Integer" if s.choices else kinds[s.kind]
+        assert (v.causality, v.variability, v.initial, v.type) == ("parameter", "fixed", "exact", kind)
         if v.type == "Real":
             assert float(v.start) == s.default and v.unit == (s.unit or "1") and v.unit in units
         elif v.type == "String":
@@ -269,7 +277,7 @@ def test_model_description_maps_the_law(fmus, law):
             "output", "continuous", "calculated", "Real", p.unit)
     assert [u.variable.name for u in md.outputs] == [p.name for p in cls.outputs]
     assert all(u.dependencies == [] for u in md.outputs), "a law has no direct feedthrough"
-    assert len(var) == len(cls.settings) + len(cls.inputs) + len(cls.outputs)
+    assert len(var) == len(cls.fmi_parameters()) + len(cls.inputs) + len(cls.outputs)
     if "N.m" in units:
         assert (units["N.m"].baseUnit.kg, units["N.m"].baseUnit.m, units["N.m"].baseUnit.s) == (1, 2, -2)
     if "m/(s.N)" in units:  # autodriller gain: m / (s N) = kg-1 s
@@ -305,8 +313,8 @@ for law, case in SPEC["cases"].items():
     x["trace"] = first + second
     s.terminate()
     s.reset()
-    x["after_reset_defaults"] = all(u.get(s, k) == u.var[k].start or (u.var[k].type == "Real"
-                                    and u.get(s, k) == float(u.var[k].start)) for k in case["settings"])
+    x["after_reset_defaults"] = all(u.get(s, k) == u.var[k].start or u.get(s, k) == {"Real": float, "Integer": int}.get(
+                                    u.var[k].type, str)(u.var[k].start) for k in case["settings"])
     x["step_before_init"] = status(s.doStep, case["t0"], case["h"])
     x["reinit"] = u.init(s, case["settings"], case["inputs"][0], case["t0"])
     x["after_reset_trace"] = u.run(s, case, 0, 5)
@@ -380,7 +388,9 @@ BAD_SETTINGS = {
     "soft_speed": {"ki": -5.0, "torque_limit": 0.0},
     "z_torque": {"impedance": -302.4, "torque_limit": 0.0},
     "autodriller": {"kp": -2e-6, "rop_limit": 0.0},
-    "setpoints": {"speed_table": "0 20; 1", "wob_table": "not a table"},
+    # the FMU's face of the tables: breakpoint counts out of range (tables that do not
+    # parse cannot be given to it at all; tests/test_rig_control.py checks those)
+    "setpoints": {"speed_table_points": 0, "wob_table_points": 17},
 }
 
 
@@ -453,7 +463,7 @@ ds = Unit("drillstring", SPEC["drillstring"])
 pi, sp = UNITS["pi"], UNITS["setpoints"]
 string, ctl, src = ds.new("string"), pi.new("pi"), sp.new("setpoints")
 r["init"] = [ds.init(string, SPEC["params"], {}, 0.0), pi.init(ctl, SPEC["pi"], {}, 0.0),
-             sp.init(src, SPEC["table"], {}, 0.0)]
+             sp.init(src, SPEC["table_fmi"], {}, 0.0)]
 h, n = SPEC["h"], SPEC["n"]
 fmu_trace = []
 for k in range(n):  # Jacobi: every unit reads the others' outputs at t, then all step
@@ -501,7 +511,7 @@ done(r)
 def test_rig_of_fmus_in_one_process_is_the_python_rig(fmus, drillstring_fmu, tmp_path):
     spec = _spec(fmus, laws=["pi", "setpoints"])
     spec.update(drillstring=drillstring_fmu, params=RIG_PARAMS, pi=SETTINGS["pi"], table=RIG_TABLE,
-                h=RIG_H, n=RIG_STEPS)
+                table_fmi=LAWS["setpoints"].fmi_values(RIG_TABLE), h=RIG_H, n=RIG_STEPS)
     r = run_fmus(tmp_path, spec, _RIG)
     assert r["init"] == [0, 0, 0] and r["errors"] == [], r["errors"]
     # three FMUs side by side: each library's interpreter state pinned by its own slave

@@ -57,6 +57,10 @@ VAR = {v.name: v for v in MD.modelVariables}
 VR = {v.name: v.valueReference for v in MD.modelVariables}
 OUT_REAL = [v.name for v in MD.modelVariables if v.causality == "output" and v.type == "Real"]
 OUT_BOOL = [v.name for v in MD.modelVariables if v.causality == "output" and v.type == "Boolean"]
+# the mode switches are Integer codes whose description lists them ("(codes: 0 = speed, 1 = torque)")
+import re
+CODES = {v.name: {n: int(c) for c, n in re.findall(r"(\d+) = (\w+)", re.findall(r"\(codes: ([^()]*)\)", v.description)[-1])}
+         for v in MD.modelVariables if v.type == "Integer" and "(codes: " in (v.description or "")}
 UNZIP = os.path.abspath(extract(FMU, unzipdir=os.path.abspath("unzipped")))
 RESOURCES = os.path.join(UNZIP, "resources")
 LOG = []
@@ -86,16 +90,15 @@ def set_values(s, values):
         if kind == "Real":
             s.setReal([VR[name]], [float(value)])
         elif kind == "Integer":
-            s.setInteger([VR[name]], [int(value)])
+            s.setInteger([VR[name]], [CODES[name][value] if isinstance(value, str) else int(value)])
         elif kind == "String":
             s.setString([VR[name]], [str(value)])
         else:
             s.setBoolean([VR[name]], [bool(value)])
 
 
-def string(s, name):
-    value = s.getString([VR[name]])[0]
-    return value.decode() if isinstance(value, bytes) else value
+def integer(s, name):
+    return s.getInteger([VR[name]])[0]
 
 
 def status(call, *args):
@@ -202,6 +205,12 @@ def test_model_description_maps_the_schema(fmu_path):
         v = var[path]
         expect = "tunable" if path in ("operating.omega", "operating.wob") else "fixed"
         assert (v.causality, v.variability, v.initial) == ("parameter", expect, "exact"), path
+        if f.choices:   # a mode switch: Integer code = index in the choices, the codes listed
+            codes = ", ".join(f"{k} = {c}" for k, c in enumerate(f.choices))
+            assert (v.type, int(v.start), int(v.min), int(v.max)) == (
+                "Integer", f.choices.index(f.default), 0, len(f.choices) - 1), path
+            assert v.description.endswith(f"(codes: {codes})"), (path, v.description)
+            continue
         assert v.type == kinds[f.kind], path
         start = {"Real": float, "Integer": int, "String": str,
                  "Boolean": lambda s: s in ("true", "1", True)}[v.type]
@@ -708,15 +717,15 @@ def test_soft_torque_example_cures_stick_slip_through_the_fmu(fmu_path, tmp_path
     assert "20.00 ..  20.00" in lines[1] and "stuck  0.0 %" in lines[1]  # smooth with it
 
 
-# --- boundary modes: String parameters, the new inputs and outputs ---------------------
+# --- boundary modes: Integer codes of the mode names, the new inputs and outputs ---------------------
 _MODES = r"""
 r = {}
 params = {"top_drive.mode": "torque", "hoisting.mode": "block_velocity",
           "simulation.bit_speed_perturbation": 0.0}
 s = new_slave("m")
-r["default_modes"] = [string(s, "top_drive.mode"), string(s, "hoisting.mode")]
-r["init"] = init(s, params)
-r["modes"] = [string(s, "top_drive.mode"), string(s, "hoisting.mode")]
+r["default_modes"] = [integer(s, "top_drive.mode"), integer(s, "hoisting.mode")]
+r["init"] = init(s, {**params, "top_drive.mode": 1, "hoisting.mode": 1})   # the codes of torque, block_velocity
+r["modes"] = [integer(s, "top_drive.mode"), integer(s, "hoisting.mode")]
 r["nominal"] = {n: real(s, n) for n in ("omega_top", "hook_load", "top_drive_torque", "block_velocity")}
 h, n = 0.01, 150
 trace = run(s, 0.0, n, h)
@@ -735,30 +744,40 @@ for i in range(n):
 r["same_as_simulator"] = [{k: v for k, v in o.items() if k not in ("growth_rate", "linearly_stable")}
                           for o in trace] == ref
 r["last"] = trace[-1]
-s.setString([VR["top_drive.mode"]], ["speed"])  # fixed: refused after initialization
-r["mode_kept"] = string(s, "top_drive.mode")
+s.setInteger([VR["top_drive.mode"]], [0])  # speed; fixed: refused after initialization
+r["mode_kept"] = integer(s, "top_drive.mode")
 r["mode_log"] = [m for m in messages("m", 3) if "top_drive.mode" in m]
+s.getString([VR["top_drive.mode"]])
+r["string_log"] = [m for m in messages("m", 3) if m.startswith("getString")]
 s.terminate()
 s.freeInstance()
 b = new_slave("bad_mode")
-r["bad_init"] = init(b, {"top_drive.mode": "torq", "hoisting.mode": "block"})
+r["bad_init"] = init(b, {"top_drive.mode": 2, "hoisting.mode": -1})   # codes out of range
+r["bad_code"] = [integer(b, "top_drive.mode"), integer(b, "hoisting.mode")]   # kept as set
 r["bad_log"] = messages("bad_mode", 3)
 r["bad_step"] = status(b.doStep, 0.0, 0.01)
+r["bad_step_log"] = messages("bad_mode", 2)[len(r["bad_log"]):]
 b.terminate()
 b.freeInstance()
 done(r)
 """
 
 
-def test_boundary_modes_are_string_parameters_and_the_fmu_is_the_simulator(fmu_path, tmp_path):
+def test_boundary_modes_are_integer_codes_and_the_fmu_is_the_simulator(fmu_path, tmp_path):
     md = read_model_description(str(fmu_path))
     var = {v.name: v for v in md.modelVariables}
-    for name, default in (("top_drive.mode", "speed"), ("hoisting.mode", "hook_load")):
-        assert (var[name].type, var[name].causality, var[name].variability, var[name].start) == (
-            "String", "parameter", "fixed", default)
+    for name, codes in (("top_drive.mode", "0 = speed, 1 = torque"),
+                        ("hoisting.mode", "0 = hook_load, 1 = block_velocity"),
+                        ("stability.top_boundary", "0 = speed, 1 = speed_loop")):
+        v = var[name]
+        assert (v.type, v.causality, v.variability, v.start, v.min, v.max) == (
+            "Integer", "parameter", "fixed", "0", "0", "1"), name
+        assert f"(codes: {codes})" in v.description, v.description
     r = run_fmu(fmu_path, tmp_path, _MODES)
-    assert r["default_modes"] == ["speed", "hook_load"]
-    assert r["init"] == 0 and r["modes"] == ["torque", "block_velocity"]
+    assert r["default_modes"] == [0, 0]
+    # codes 1 and 1: the torque-driven top drive and the travelling block (the Simulator of
+    # the mode names, below, gives the same outputs bitwise)
+    assert r["init"] == 0 and r["modes"] == [1, 1]
     # unset inputs hold Simulator.nominal_inputs of the parameters in use
     assert r["nominal"] == r["sim_nominal"]
     assert r["nominal"]["top_drive_torque"] == pytest.approx(r["steady"]["surface_torque"], rel=1e-12)
@@ -769,11 +788,20 @@ def test_boundary_modes_are_string_parameters_and_the_fmu_is_the_simulator(fmu_p
     # the drill line carries the steady hook load
     assert last["surface_speed"] == pytest.approx(r["steady"]["omega"], rel=1e-6)
     assert last["measured_hook_load"] == pytest.approx(r["steady"]["hook_load"], rel=1e-6)
-    assert r["mode_kept"] == "torque" and r["mode_log"], r["mode_log"]
+    assert r["mode_kept"] == 1 and r["mode_log"], r["mode_log"]
+    assert "kept 'torque', ignored 'speed'" in r["mode_log"][-1], r["mode_log"]
+    assert r["string_log"] == [f"getString: valueReference {var['top_drive.mode'].valueReference} is integer"]
+    # a code out of range is refused when set (variable, code, the allowed codes and names) ...
     text = "\n".join(r["bad_log"])
-    assert "top_drive.mode = 'torq'" in text and "'speed', 'torque'" in text, text
-    assert "hoisting.mode = 'block'" in text, text
+    assert ("setInteger: top_drive.mode: Integer code 2 is not one of the allowed codes "
+            "(codes: 0 = speed, 1 = torque)") in text, text
+    assert "hoisting.mode: Integer code -1 is not one of the allowed codes (codes: 0 = hook_load, " \
+           "1 = block_velocity)" in text, text
+    # ... and kept, so that initialization refuses it: every step is discarded with the reason
+    assert r["bad_code"] == [2, -1]
+    assert "top_drive.mode = 2: must be one of 'speed', 'torque'" in text, text
     assert r["bad_step"] == 2
+    assert any("initialization failed" in m for m in r["bad_step_log"]), r["bad_step_log"]
 
 
 _MARGIN = r'''

@@ -300,8 +300,12 @@ def test_rig_ssp_layout(rigs):
                                                            "autodriller", "drillstring"]
             assert list(system.parameter_sets) == [PARAMETER_SET]
             values = {(p.component, p.variable): p.value for p in system.parameter_sets[PARAMETER_SET]}
-            assert values[("drillstring", "top_drive.mode")] == "torque"
-            assert values[("drillstring", "hoisting.mode")] == "block_velocity"
+            # the modes as Integer codes (torque, block_velocity), the codes in the description
+            ds = system.component("drillstring").variables
+            assert values[("drillstring", "top_drive.mode")] == "1"
+            assert rigsim.structure.choice_codes(ds["top_drive.mode"].description)["torque"] == 1
+            assert values[("drillstring", "hoisting.mode")] == "1"
+            assert rigsim.structure.choice_codes(ds["hoisting.mode"].description)["block_velocity"] == 1
             assert ("controller", "kp") in values and ("autodriller", "rop_limit") in values
             rigsim.validate(system, rigsim.resolve_parameters(system))   # no problem
             ends = {k.end for k in system.connections}
@@ -377,21 +381,30 @@ except rigsim.CoSimulationError as e:
 
 
 @pytest.mark.fmu
-def test_drillstring_refusing_a_string_parameter_names_it(tmp_path, tmp_path_factory):
+def test_drillstring_mode_names_are_codes_and_a_bad_one_is_named(tmp_path, tmp_path_factory):
     fmu = drillstring_fmu(tmp_path_factory)
     from fmpy import read_model_description
     md = read_model_description(str(fmu))
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "input"}
     w = SspWriter("alone")
     w.add_component("drillstring", fmu, {**starts, "top_drive.mode": "torq"})
-    ssp = w.write(tmp_path / "alone.ssp")
-    code = f"""
-import rigsim
-try:
-    rigsim.run_ssp({str(ssp)!r}, 1.0, 0.01)
-except rigsim.SystemStructureError as e:
-    out["message"] = np.array(str(e))
-"""
-    msg = str(run_in_subprocess(code, tmp_path)["message"])
-    assert "component 'drillstring' (resources/drillstring.fmu) reported at initialization" in msg
-    assert "top_drive.mode" in msg and "torq" in msg
+    # refused before anything is written, the codes named
+    with pytest.raises(ValueError, match=r"drillstring.top_drive.mode = 'torq' is none of its choices "
+                                         r"\(Integer codes: 0 = speed, 1 = torque\)"):
+        w.write(tmp_path / "alone.ssp")
+    # rigsim's validation says the same of a caller's value (the SSV as written by hand)
+    var = rigsim.structure.Variable("top_drive.mode", 0, "Integer", "parameter", "fixed", None, "0", 0, 1,
+                                    next(v.description for v in md.modelVariables if v.name == "top_drive.mode"))
+    assert rigsim.structure.parse_value(var, "torq")[1] == (
+        "'torq' is none of the choices of top_drive.mode (Integer codes: 0 = speed, 1 = torque)")
+    # a name given by the caller is its code (rigsim.structure.choice_codes); a code out of
+    # range leaves the declared range [0, 1]
+    w.set_parameters("drillstring", {"top_drive.mode": "torque"})
+    with zipfile.ZipFile(w.write(tmp_path / "ok.ssp")) as zf:
+        assert '<ssv:Parameter name="top_drive.mode"><ssv:Integer value="1"/>' in zf.read(
+            "resources/drillstring.ssv").decode()
+    with rigsim.load_system(tmp_path / "ok.ssp") as system:
+        problems = rigsim.validation.find_problems(system, rigsim.resolve_parameters(
+            system, parameters={"drillstring.top_drive.mode": 2, "drillstring.hoisting.mode": "block_velocity"}))
+    assert problems == ["parameter drillstring.top_drive.mode = 2 (caller): top_drive.mode = 2 is outside its "
+                        "declared range [0, 1]"], problems

@@ -9,8 +9,12 @@ A controller FMU's slave script names its law and nothing else::
 The mapping, from the law's declarations (:mod:`rig_control.base`, duck-typed here so
 that this package does not import ``rig_control``):
 
-* each ``Setting`` is a fixed FMI parameter of the same name and unit (Real, Integer,
-  Boolean, or String for tables and choices), start = its default; the settings are
+* each ``Setting`` is a fixed FMI parameter of the same name and unit (Real, Integer or
+  Boolean; a str setting with choices is an Integer code, see
+  :class:`fmi_plumbing.variables.Var`), start = its default.  A law whose settings are
+  not all such (``setpoints``' tables) declares their FMI face, ``law.fmi_parameters()``,
+  and ``law.settings_from_fmi(values)`` to convert back (``rig_control.base.ControlLaw``).
+  The settings are
   validated together when initialization ends (the law's constructor): a bad one
   (a negative gain, a torque limit of 0) is logged naming the FMU instance, the
   setting, its value, unit and allowed range, and every ``fmi2DoStep`` returns
@@ -38,12 +42,21 @@ __all__ = ["ControlLawSlave", "law_variables"]
 def _setting_var(s) -> Var:
     allowed = s.range_text() if hasattr(s, "range_text") else ""
     text = f"{s.description}; allowed: {allowed}" if allowed else s.description
-    return Var(s.name, "parameter", s.kind, s.unit, text, start=s.default)
+    return Var(s.name, "parameter", s.kind, s.unit, text, start=s.default,
+               choices=tuple(getattr(s, "choices", ()) or ()))
+
+
+def _fmi_settings(law) -> tuple:
+    """The law's parameters at the FMI boundary: ``law.fmi_parameters()`` where the law
+    declares another face of its settings (``setpoints``: Real breakpoints for its
+    tables), else its settings."""
+    face = getattr(law, "fmi_parameters", None)
+    return tuple(face()) if face is not None else tuple(law.settings)
 
 
 def law_variables(law) -> tuple[Var, ...]:
-    """FMI variables of a law class: settings, then inputs, then outputs."""
-    return (tuple(_setting_var(s) for s in law.settings)
+    """FMI variables of a law class: settings (their FMI face), then inputs, then outputs."""
+    return (tuple(_setting_var(s) for s in _fmi_settings(law))
             + tuple(Var(p.name, "input", p.kind, p.unit, p.description, start=p.kind(p.start)) for p in law.inputs)
             + tuple(Var(p.name, "output", p.kind, p.unit, p.description) for p in law.outputs))
 
@@ -70,7 +83,9 @@ class ControlLawSlave(PlumbedSlave):
         return tuple((p, type(v).__name__, repr(v)) for p, v in self._values.items())
 
     def _new_law(self):
-        return self.law(**{s.name: self._values[s.name] for s in self.law.settings})
+        values = {s.name: self._values[s.name] for s in _fmi_settings(self.law)}
+        convert = getattr(self.law, "settings_from_fmi", None)
+        return self.law(**(convert(values) if convert is not None else values))
 
     def _unstepped_law(self):
         """A law of the current settings, not stepped yet (cached: the preview's is reused)."""

@@ -16,6 +16,8 @@ def finish_model_description(root: Element, declared: dict, registered: dict, ca
       pass them);
     * adds ``UnitDefinitions`` (BaseUnit exponents where the unit has an SI form) and a
       ``unit`` on every Real (``"1"`` when dimensionless);
+    * declares ``min = 0`` and ``max = n - 1`` on the Integer of a parameter with
+      ``choices`` (its codes);
     * writes Real start values with ``repr`` (17 digits: pythonfmu's 16 do not
       round-trip) and refuses a non-finite one;
     * replaces ModelStructure: Outputs without direct feedthrough (``dependencies=""``)
@@ -41,6 +43,10 @@ def finish_model_description(root: Element, declared: dict, registered: dict, ca
     units = []
     for sv in root.find("ModelVariables"):
         var = by_name[sv.get("name")]
+        choices = declared[var.value_reference].choices
+        if choices:  # a mode-like parameter: Integer codes 0 .. n-1
+            sv.find("Integer").set("min", "0")
+            sv.find("Integer").set("max", str(len(choices) - 1))
         real = sv.find("Real")
         if real is None:
             continue

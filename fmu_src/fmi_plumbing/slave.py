@@ -256,7 +256,7 @@ class PlumbedSlave(Fmi2Slave):
         desc = f"{v.description}{unit_text}"
         discrete = Fmi2Variability.discrete
         if v.causality == "parameter":
-            getter = lambda n=v.name: self._values[n]  # noqa: E731
+            getter = lambda n=v.name, to_fmi=v.to_fmi: to_fmi(self._values[n])  # noqa: E731 - a choice's code
             attrs = dict(causality=Fmi2Causality.parameter, initial=Fmi2Initial.exact,
                          variability=Fmi2Variability.tunable if v.tunable else Fmi2Variability.fixed)
         elif v.causality == "input":
@@ -318,7 +318,11 @@ class PlumbedSlave(Fmi2Slave):
             self._error(f"set{kind.capitalize()}: variable {name!r} (valueReference {vr}) is "
                         f"{v.type_name}, not {kind}; value ignored")
             return
-        value = _CAST[kind](value)
+        try:
+            value = v.from_fmi(value)  # the cast; a choice's code -> its name
+        except ValueError as exc:  # a code out of range: kept as set, so that initialization refuses it
+            self._error(f"set{kind.capitalize()}: {exc}")
+            value = _CAST[kind](value)
         if v.causality == "parameter":
             if self._phase in ("instantiated", "initialization"):
                 self._values[name] = value
@@ -616,7 +620,7 @@ class PlumbedSlave(Fmi2Slave):
                              f"(missing {sorted(names - set(values))}, unknown {sorted(set(values) - names)})")
             self._error(self._failure)
             return
-        self._values = {v.name: _CAST[v.type_name](values[v.name]) for v in self._params}
+        self._values = {v.name: v.kind(values[v.name]) for v in self._params}  # names, not codes
         if meta["ready"]:
             self.restore_model(meta["model"], arrays)
         else:

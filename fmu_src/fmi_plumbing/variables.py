@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = ["Var", "KINDS", "CAST", "FALLBACK", "InitializationError", "StepRefused", "StepFailed",
-           "same_value"]
+           "same_value", "codes_text"]
 
 #: Python type of a variable -> FMI type name used in messages and lookups
 KINDS = {float: "real", int: "integer", bool: "boolean", str: "string"}
@@ -25,6 +25,15 @@ class Var:
     :meth:`fmi_plumbing.slave.PlumbedSlave.declared_input_start` says).  Parameters are fixed unless
     ``tunable``.  Integer, Boolean and String variables are discrete/fixed (only Reals
     may be continuous).
+
+    ``choices`` (a parameter of kind str only): the names a mode-like parameter takes.
+    At the FMI boundary it is an **Integer**, code = index in ``choices`` (0-based),
+    start = the code of ``start``, declared ``min = 0``, ``max = len(choices) - 1``; the
+    description ends with the codes, ``(codes: 0 = speed, 1 = torque)`` (the form
+    ``rigsim.structure.choice_codes`` reads back).  The slave converts at the FMI
+    boundary only (:meth:`to_fmi`, :meth:`from_fmi`): the model, the schema and TOML
+    keep the names.  SSP tools that import only Real, Integer and Boolean values
+    (OMSimulator) can then set it.
     """
 
     name: str
@@ -34,13 +43,66 @@ class Var:
     description: str = ""
     start: Any = None
     tunable: bool = False
-    #: "real", "integer", "boolean" or "string" (derived from ``kind``)
+    #: names of a mode-like str parameter, declared to FMI as Integer codes 0, 1, ...
+    choices: tuple[str, ...] = ()
+    #: "real", "integer", "boolean" or "string" (derived from ``kind``; "integer" with
+    #: ``choices``): the FMI type
     type_name: str = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise TypeError(f"{self.name}: kind {self.kind!r} (float, int, bool or str)")
-        object.__setattr__(self, "type_name", KINDS[self.kind])
+        choices = tuple(self.choices or ())
+        if choices:
+            if self.kind is not str or self.causality != "parameter":
+                raise TypeError(f"{self.name}: choices are for parameters of kind str (got a "
+                                f"{self.causality} of kind {self.kind.__name__})")
+            if len(set(choices)) != len(choices) or not all(isinstance(c, str) and c for c in choices):
+                raise ValueError(f"{self.name}: choices {choices!r} must be distinct non-empty strings")
+            if self.start is not None and self.start not in choices:
+                raise ValueError(f"{self.name}: default {self.start!r} is not one of the choices "
+                                 f"{', '.join(map(repr, choices))}")
+            codes = codes_text(choices)
+            if codes not in self.description:
+                sep = " " if self.description else ""
+                object.__setattr__(self, "description", f"{self.description}{sep}({codes})")
+        object.__setattr__(self, "choices", choices)
+        object.__setattr__(self, "type_name", "integer" if choices else KINDS[self.kind])
+
+    def to_fmi(self, value):
+        """The value as the FMI side sees it: the code of a choice name, else ``value``.
+
+        Raises ValueError naming the variable, the value and the choices for a name
+        that is not one of them."""
+        if not self.choices or isinstance(value, int) and not isinstance(value, bool):
+            return value   # (an int: a code out of range, kept as set for initialization to refuse)
+        try:
+            return self.choices.index(value)
+        except ValueError:
+            raise ValueError(f"{self.name} = {value!r} is not one of its choices "
+                             f"({codes_text(self.choices)})") from None
+
+    def from_fmi(self, value):
+        """A value set through FMI, cast to the variable's type; for a Var with
+        ``choices``, the name of the Integer code.
+
+        Raises ValueError naming the variable, the code and the allowed codes with their
+        names for a code out of range (or a value that is not an integer)."""
+        if not self.choices:
+            return CAST[self.type_name](value)
+        ok = isinstance(value, int) and not isinstance(value, bool) or \
+            isinstance(value, float) and value.is_integer()
+        code = int(value) if ok else None
+        if code is None or not 0 <= code < len(self.choices):
+            raise ValueError(f"{self.name}: Integer code {value!r} is not one of the allowed codes "
+                             f"({codes_text(self.choices)})")
+        return self.choices[code]
+
+
+def codes_text(choices) -> str:
+    """``"codes: 0 = speed, 1 = torque"``: how a description lists the codes of a choice
+    parameter (``rigsim.structure.choice_codes`` parses this form)."""
+    return "codes: " + ", ".join(f"{k} = {c}" for k, c in enumerate(choices))
 
 
 class InitializationError(Exception):

@@ -184,6 +184,26 @@ class ControlLaw:
         """Cross-setting and format checks; ``bad`` names settings that already failed."""
         return []
 
+    # -- the settings at the FMI boundary (the law's FMU) ----------------------------
+    @classmethod
+    def fmi_parameters(cls) -> tuple[Setting, ...]:
+        """The FMU's parameters: the settings themselves (default), or, for a law with a
+        setting that is no FMI Real/Integer/Boolean (``setpoints``' tables), another face
+        of them, converted by :meth:`settings_from_fmi` and :meth:`fmi_values`."""
+        return cls.settings
+
+    @classmethod
+    def settings_from_fmi(cls, values: Mapping[str, Any]) -> dict[str, Any]:
+        """The law's settings from the values of :meth:`fmi_parameters` (ControlSettingError
+        naming every bad FMI parameter)."""
+        return {s.name: values[s.name] for s in cls.settings if s.name in values}
+
+    @classmethod
+    def fmi_values(cls, settings: Mapping[str, Any]) -> dict[str, Any]:
+        """Values of :meth:`fmi_parameters` that give the law these ``settings`` (missing
+        ones: defaults; ControlSettingError if they cannot be given to the FMU)."""
+        return dict(settings)
+
     def _prepare(self) -> None:
         """Derive constants from ``self.settings`` (called once after validation)."""
 

@@ -12,6 +12,16 @@ time the first value applies, from it on the second.  Example: spin up to 20 rad
 
 The outputs at ``t + dt`` are the tables evaluated at ``t + dt`` (the law's clock is its
 state, so outputs still depend on the state only).
+
+**The FMU (``rig_setpoints.fmu``) takes the tables as Real breakpoints**, so that every
+SSP tool can set them (OMSimulator imports only Real, Integer and Boolean values from an
+``.ssv``): for each table ``<table>`` (``speed_table``, ``wob_table``, ``hoist_table``)
+an Integer ``<table>_points`` (1 .. :data:`MAX_POINTS`, the breakpoints in use) and Reals
+``<table>_t1 .. <table>_t16`` (s) and ``<table>_v1 .. <table>_v16`` (the table's unit);
+breakpoints beyond ``<table>_points`` are ignored.  ``speed_table = "0 0; 10 20"`` is
+``speed_table_points = 2, speed_table_t1 = 0, speed_table_v1 = 0, speed_table_t2 = 10,
+speed_table_v2 = 20``.  :meth:`SetpointSource.fmi_values` converts tables to these values,
+:meth:`SetpointSource.settings_from_fmi` back; Python users keep the strings.
 """
 from __future__ import annotations
 
@@ -19,9 +29,12 @@ import math
 from bisect import bisect_right
 from typing import Any, Mapping
 
-from .base import ControlLaw, Port, Setting
+from .base import ControlLaw, ControlSettingError, Port, Setting
 
-__all__ = ["SetpointSource", "parse_table", "interpolate"]
+__all__ = ["SetpointSource", "parse_table", "interpolate", "MAX_POINTS"]
+
+#: breakpoints per table at the FMI boundary (``<table>_t1 .. <table>_t16``)
+MAX_POINTS = 16
 
 
 def parse_table(text: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -71,6 +84,27 @@ def interpolate(times: tuple[float, ...], values: tuple[float, ...], t: float) -
 
 _TABLES = (("speed_table", "speed_setpoint", "rad/s"), ("wob_table", "wob_setpoint", "N"),
            ("hoist_table", "hoist_velocity", "m/s"))
+_WHAT = {"speed_table": "speed set-point", "wob_table": "WOB set-point", "hoist_table": "manual hoist velocity"}
+
+
+def _table_text(times, values) -> str:
+    return "; ".join(f"{t!r} {v!r}" for t, v in zip(times, values))
+
+
+def _breakpoint_parameters(key: str, unit: str, default: str) -> tuple[Setting, ...]:
+    """The FMI face of one table: ``<key>_points`` and ``<key>_t<k>``, ``<key>_v<k>``."""
+    times, values = parse_table(default)
+    what = _WHAT[key]
+    out = [Setting(f"{key}_points", "", len(times), f"{what} table: number of breakpoints in use "
+                   f"({key}_t1/{key}_v1 .. {key}_t<n>/{key}_v<n>; the rest are ignored)",
+                   low=1, high=MAX_POINTS, kind=int)]
+    for k in range(1, MAX_POINTS + 1):
+        t = times[k - 1] if k <= len(times) else 0.0
+        v = values[k - 1] if k <= len(times) else 0.0
+        out.append(Setting(f"{key}_t{k}", "s", float(t), f"{what} table: time of breakpoint {k} "
+                           "(non-decreasing; two equal times make a step)"))
+        out.append(Setting(f"{key}_v{k}", unit, float(v), f"{what} table: value at breakpoint {k}"))
+    return tuple(out)
 
 
 class SetpointSource(ControlLaw):
@@ -93,6 +127,85 @@ class SetpointSource(ControlLaw):
                 kind=str),
     )
     state_names = ("time",)
+
+    # -- the FMU's face: Real breakpoints ----------------------------------------------
+    @classmethod
+    def fmi_parameters(cls) -> tuple[Setting, ...]:
+        cached = cls.__dict__.get("_fmi_parameters")
+        if cached is None:
+            cached = tuple(p for s in cls.settings
+                           for p in _breakpoint_parameters(s.name, s.unit, s.default))
+            cls._fmi_parameters = cached
+        return cached
+
+    @classmethod
+    def settings_from_fmi(cls, values: Mapping[str, Any]) -> dict[str, Any]:
+        """The tables from the breakpoint parameters; ControlSettingError naming every bad
+        one (count, value, a time before the previous one, three at one time)."""
+        known = {p.name: p for p in cls.fmi_parameters()}
+        full = {name: p.default for name, p in known.items()}
+        full.update({k: v for k, v in values.items() if k in known})
+        problems = [f"{cls.name}.{k}: unknown parameter; known: <table>_points, <table>_t<k>, <table>_v<k> "
+                    f"for {', '.join(s.name for s in cls.settings)}, k = 1 .. {MAX_POINTS}"
+                    for k in values if k not in known]
+        tables = {}
+        for s in cls.settings:
+            key = s.name
+            count = known[f"{key}_points"]
+            p = count.check(cls.name, full[count.name])
+            if p is not None:
+                problems.append(p)
+                continue
+            n = int(full[count.name])
+            times, vals, ok = [], [], True
+            for k in range(1, n + 1):
+                tn, vn = f"{key}_t{k}", f"{key}_v{k}"
+                for name in (tn, vn):
+                    p = known[name].check(cls.name, full[name])
+                    if p is not None:
+                        problems.append(p)
+                        ok = False
+                if not ok:
+                    continue
+                t = float(full[tn])
+                if times and t < times[-1]:
+                    problems.append(f"{cls.name}.{tn} = {t!r} s is before {key}_t{k - 1} = {times[-1]!r} s "
+                                    "(breakpoint times must be non-decreasing)")
+                    ok = False
+                elif len(times) >= 2 and t == times[-1] == times[-2]:
+                    problems.append(f"{cls.name}.{tn} = {t!r} s: a third breakpoint at the time of "
+                                    f"{key}_t{k - 2} and {key}_t{k - 1} (a step takes two)")
+                    ok = False
+                times.append(t)
+                vals.append(float(full[vn]))
+            if ok:
+                tables[key] = _table_text(times, vals)
+        if problems:
+            raise ControlSettingError(cls.name, problems)
+        return tables
+
+    @classmethod
+    def fmi_values(cls, settings: Mapping[str, Any]) -> dict[str, Any]:
+        """The breakpoint parameters of tables (missing tables: the defaults); only the
+        breakpoints in use are given.  ControlSettingError for a bad table or one of more
+        than :data:`MAX_POINTS` breakpoints."""
+        problems = cls.check_settings(settings)
+        if problems:
+            raise ControlSettingError(cls.name, problems)
+        out = {}
+        for s in cls.settings:
+            times, values = parse_table(settings.get(s.name, s.default))
+            if len(times) > MAX_POINTS:
+                problems.append(f"{cls.name}.{s.name} has {len(times)} breakpoints: its FMU takes at most "
+                                f"{MAX_POINTS} ({s.name}_t1 .. {s.name}_t{MAX_POINTS})")
+                continue
+            out[f"{s.name}_points"] = len(times)
+            for k, (t, v) in enumerate(zip(times, values), 1):
+                out[f"{s.name}_t{k}"] = t
+                out[f"{s.name}_v{k}"] = v
+        if problems:
+            raise ControlSettingError(cls.name, problems)
+        return out
 
     @classmethod
     def _check_values(cls, values: dict[str, Any], bad: set[str]) -> list[str]:

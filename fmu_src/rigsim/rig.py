@@ -7,7 +7,7 @@ Components (instance names used by every variant):
 ``controller``            ``rig_pi.fmu`` | ``rig_soft_speed.fmu`` | ``rig_z_torque.fmu``
 ``autodriller``           ``rig_autodriller.fmu``
 ``drillstring``           ``drillstring.fmu`` with ``top_drive.mode = "torque"`` and
-                          ``hoisting.mode = "block_velocity"``
+                          ``hoisting.mode = "block_velocity"`` (Integer codes 1, 1)
 ========================  ===============================================================
 
 Connections::
@@ -24,8 +24,16 @@ Connections::
 The drill string's ``omega_top`` and ``hook_load`` inputs are not used in these modes;
 the SSV gives them their start values (rigsim refuses unconnected inputs without a
 value). The controllers' settings come from :mod:`rig_control.tuning` (computed from the
-same schema parameters as the string), the scenario's set-point tables are String
-parameters of ``setpoints``. One parameter set, named ``rig``.
+same schema parameters as the string), the scenario's set-point tables are the Real
+breakpoints of ``setpoints`` (``speed_table_points``, ``speed_table_t1``, ``speed_table_v1``,
+...: :meth:`rig_control.setpoints.SetpointSource.fmi_values`), the string's mode switches
+Integer codes (``top_drive.mode = 1``: torque). One parameter set, named ``rig``.
+
+Portable: every value bound is Real, Integer or Boolean (the advisor's
+``string_parameters``, a TOML text, is the one exception: rigs with the advisor are
+written with ``portable=False``), and the SSD carries OMSimulator's fixed-step annotation
+(:data:`STEP`). Ecos applies a parameter set only when named: the SSD's description says
+``--parameterSet rig``.
 """
 from __future__ import annotations
 
@@ -33,8 +41,8 @@ from pathlib import Path
 
 from .ssp_writer import SspWriter
 
-__all__ = ["CONTROLLERS", "SCENARIOS", "PARAMETER_SET", "FMU_FILES", "scenario_tables",
-           "rig_parameters", "write_rig_ssp", "rig_connections"]
+__all__ = ["CONTROLLERS", "SCENARIOS", "PARAMETER_SET", "FMU_FILES", "STEP", "T_END", "scenario_tables",
+           "rig_parameters", "write_rig_ssp", "rig_connections", "engine_hint"]
 
 CONTROLLERS = ("pi", "soft_speed", "z_torque")
 #: controllers that are a PI on the top-drive speed: the linear analysis models them
@@ -51,6 +59,16 @@ FMU_FILES = {"drillstring": "drillstring.fmu", "pi": "rig_pi.fmu",
 STARTUP_CLEARANCE = 0.05
 #: connection: pick-up speed [m/s] (negative: up) and duration [s]
 PICKUP_VELOCITY, PICKUP_TIME = -0.05, 2.0
+#: the rig's communication step [s] (run_rig's default) and the default experiment's end [s],
+#: written into the SSD for tools that read them (OMSimulator's fixed-step master)
+STEP, T_END = 0.01, 60.0
+
+
+def engine_hint(ssp_name: str) -> str:
+    """The sentence the SSD's description ends with: how to run it with the rig's values."""
+    return (f"The rig's values are the parameter set '{PARAMETER_SET}', which Ecos applies only when "
+            f"asked: ecos simulate --path {ssp_name} --parameterSet {PARAMETER_SET} --stopTime {T_END:g} "
+            f"--stepSize {STEP:g}")
 
 
 def _table(points) -> str:
@@ -201,17 +219,22 @@ def write_rig_ssp(dest, controller: str, fmu_dir, scenario: str = "drill", param
         Folder with the FMUs named as in :data:`FMU_FILES`, or a dict law/component ->
         FMU path.
     """
+    from rig_control import LAWS
+
     fmus = ({k: Path(fmu_dir) / v for k, v in FMU_FILES.items()} if not isinstance(fmu_dir, dict)
             else {k: Path(v) for k, v in fmu_dir.items()})
     values = rig_parameters(controller, scenario, params, omega, wob, advisor=advisor, start=start)
     w = SspWriter(f"rig_{controller}_{scenario}", parameter_set=PARAMETER_SET,
                   description=f"drill string + {controller} speed controller + autodriller + "
-                              f"set-points, scenario {scenario}")
-    w.add_component("setpoints", fmus["setpoints"], values["setpoints"])
+                              f"set-points, scenario {scenario}. {engine_hint(Path(dest).name)}",
+                  step_size=STEP, portable=not advisor)
+    w.default_experiment = (0.0, T_END)
+    # each law's settings as its FMU takes them (the set-point tables: Real breakpoints)
+    w.add_component("setpoints", fmus["setpoints"], LAWS["setpoints"].fmi_values(values["setpoints"]))
     if advisor:
         w.add_component("advisor", fmus["advisor"], values["advisor"])
-    w.add_component("controller", fmus[controller], values["controller"])
-    w.add_component("autodriller", fmus["autodriller"], values["autodriller"])
+    w.add_component("controller", fmus[controller], LAWS[controller].fmi_values(values["controller"]))
+    w.add_component("autodriller", fmus["autodriller"], LAWS["autodriller"].fmi_values(values["autodriller"]))
     string_values = dict(values["drillstring"])
     string_values.update(_input_starts(fmus["drillstring"], ("omega_top", "hook_load")))
     w.add_component("drillstring", fmus["drillstring"], string_values)

@@ -12,6 +12,16 @@ Ecos' SSP loader relies on:
 - every connector typed (``ssc:Real unit=...``, ``ssc:Boolean`` ...) from the FMU's
   model description, units defined in ``ssd:Units`` from the FMUs' UnitDefinitions.
 
+Portability (``portable=True``, the default): every value bound is Real, Integer or
+Boolean (OMSimulator imports only those from an ``.ssv``: a String there is skipped with
+"Unknown ParameterBinding-type" and the FMU silently keeps its default); a String is
+refused with the parameter named.  A name given for a mode-like Integer parameter (its
+description lists the codes, :func:`rigsim.structure.choice_codes`) is written as its
+code (``top_drive.mode = "torque"`` -> ``<ssv:Integer value="1"/>``).  With
+``step_size`` the system carries OMSimulator's annotation (``ssc:Annotation
+type="org.openmodelica"``: a weakly coupled system under its fixed-step master
+``oms-ma``; OMSimulator takes the system type only from it, other tools ignore it).
+
 The writer records what it is told; :func:`rigsim.validation.validate` judges it.
 """
 from __future__ import annotations
@@ -27,6 +37,9 @@ __all__ = ["SspWriter"]
 NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
       'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
       'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+#: OMSimulator's namespace for its annotations (as its own SSD export writes it)
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+PORTABLE_TYPES = ("Real", "Integer", "Boolean")
 
 
 def _value_text(type_: str, value) -> str:
@@ -61,6 +74,14 @@ class SspWriter:
         The system's name.
     parameter_set : str
         Name of the (single) parameter set the ``.ssv`` files make up.
+    description : str
+        The system's ``description`` attribute.
+    step_size : float, optional
+        Communication step [s] of OMSimulator's fixed-step master (its annotation is
+        written only with a step).
+    portable : bool
+        Refuse String values (see the module documentation); False allows them (Ecos and
+        rigsim read them; OMSimulator skips them).
 
     Examples
     --------
@@ -72,10 +93,15 @@ class SspWriter:
     >>> w.write("rig_pi.ssp")
     """
 
-    def __init__(self, name: str, parameter_set: str = "parameters", description: str = ""):
+    def __init__(self, name: str, parameter_set: str = "parameters", description: str = "",
+                 step_size: float | None = None, portable: bool = True):
         self.name = name
         self.parameter_set = parameter_set
         self.description = description
+        if step_size is not None and not (math.isfinite(float(step_size)) and float(step_size) > 0.0):
+            raise ValueError(f"step_size = {step_size!r} s: must be a finite number > 0")
+        self.step_size = None if step_size is None else float(step_size)
+        self.portable = portable
         self.components: list[_Comp] = []
         self.connections: list[tuple[str, str, str, str]] = []
         self.default_experiment: tuple[float, float] | None = None
@@ -151,9 +177,13 @@ class SspWriter:
                 seen[u.name] = f'    <ssc:Unit name={quoteattr(u.name)}><ssc:BaseUnit {" ".join(attrs)}/></ssc:Unit>'
         return list(seen.values())
 
-    def _ssv(self, c: _Comp) -> str:
+    def _typed(self, c: _Comp) -> list[tuple[str, str, object, object]]:
+        """(name, SSV type, value, model variable) of each value of ``c``: a choice's name
+        as its code; ValueError naming every String when portable."""
+        from .structure import choice_codes
+
         variables = self._vars(c.md)
-        rows = []
+        out, strings, unknown = [], [], []
         for name, value in c.parameters.items():
             v = variables.get(name)
             if v is not None:
@@ -164,6 +194,26 @@ class SspWriter:
                 typ = "Real"
             else:
                 typ = "String"
+            codes = choice_codes(v.description) if typ == "Integer" and v is not None else {}
+            if codes and isinstance(value, str) and not value.strip().lstrip("+-").isdigit():
+                if value.strip() not in codes:
+                    listed = ", ".join(f"{k} = {n}" for n, k in codes.items())
+                    unknown.append(f"{c.name}.{name} = {value!r} is none of its choices (Integer codes: {listed})")
+                value = codes.get(value.strip(), value)
+            if typ == "String" and self.portable:
+                strings.append(f"{c.name}.{name} = {value!r}")
+            out.append((name, typ, value, v))
+        problems = unknown + ([f"String value(s) {', '.join(strings)}: a portable SSP binds only "
+                               f"{', '.join(PORTABLE_TYPES)} values (OMSimulator skips a String and the FMU "
+                               "keeps its default); give the FMU a Real/Integer form of it, or "
+                               "SspWriter(..., portable=False)"] if strings else [])
+        if problems:
+            raise ValueError(f"SSP {self.name!r}: " + "; ".join(problems))
+        return out
+
+    def _ssv(self, c: _Comp) -> str:
+        rows = []
+        for name, typ, value, v in self._typed(c):
             unit = ""
             if typ == "Real" and v is not None and v.unit:
                 unit = f" unit={quoteattr(v.unit)}"
@@ -192,12 +242,24 @@ class SspWriter:
                  f'endElement={quoteattr(ec)} endConnector={quoteattr(ev)}/>'
                  for sc, sv, ec, ev in self.connections]
         parts = ['<?xml version="1.0" encoding="UTF-8"?>',
-                 f'<ssd:SystemStructureDescription {NS} version="1.0" name={quoteattr(self.name)}>',
+                 f'<ssd:SystemStructureDescription {NS}'
+                 + (f" xmlns:oms={quoteattr(OMS_NS)}" if self.step_size is not None else "")
+                 + f' version="1.0" name={quoteattr(self.name)}>',
                  f'  <ssd:System name={quoteattr(self.name)}'
                  + (f' description={quoteattr(self.description)}' if self.description else "") + ">",
                  "    <ssd:Elements>", *comps, "    </ssd:Elements>"]
         if conns:
             parts += ["    <ssd:Connections>", *conns, "    </ssd:Connections>"]
+        if self.step_size is not None:
+            parts += ["    <ssd:Annotations>",
+                      '      <ssc:Annotation type="org.openmodelica">',
+                      "        <oms:Annotations>",
+                      "          <oms:SimulationInformation>",
+                      f'            <oms:FixedStepMaster description="oms-ma" stepSize="{self.step_size!r}"/>',
+                      "          </oms:SimulationInformation>",
+                      "        </oms:Annotations>",
+                      "      </ssc:Annotation>",
+                      "    </ssd:Annotations>"]
         parts.append("  </ssd:System>")
         units = self._units()
         if units:
@@ -221,6 +283,8 @@ class SspWriter:
             other = fmus.setdefault(c.fmu.name, c.fmu)
             if other.resolve() != c.fmu.resolve():
                 raise ValueError(f"two different FMUs named {c.fmu.name}: {other} and {c.fmu}")
+        for c in self.components:
+            self._typed(c)  # refuses Strings of a portable SSP before anything is written
         tmp = path.with_suffix(path.suffix + ".tmp")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", self.ssd())

@@ -8,6 +8,7 @@ connections between FMU variables, and the parameter values bound to each compon
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import tempfile
 import zipfile
@@ -24,6 +25,7 @@ __all__ = [
     "SystemStructure",
     "load_system",
     "parse_value",
+    "choice_codes",
 ]
 
 
@@ -131,8 +133,32 @@ class ParameterValue:
     origin: str  # e.g. "parameter set 'rig' (resources/pi.ssv)" or "caller"
 
 
+_CODES = re.compile(r"\(codes: (\d+ = [^,()]+(?:, \d+ = [^,()]+)*)\)")
+
+
+def choice_codes(description: str | None) -> dict[str, int]:
+    """Name -> code of a mode-like Integer parameter, from its description.
+
+    The project's FMUs declare a parameter that takes one of a few names (``top_drive.mode``:
+    ``speed`` or ``torque``) as an Integer whose description ends with its codes,
+    ``(codes: 0 = speed, 1 = torque)`` (``fmi_plumbing.variables.codes_text``); empty for
+    any other description.
+    """
+    found = _CODES.findall(description or "")
+    if not found:
+        return {}
+    out = {}
+    for item in found[-1].split(", "):
+        code, _, name = item.partition(" = ")
+        out[name.strip()] = int(code)
+    return out
+
+
 def parse_value(var: Variable, value: Any) -> tuple[Any, str | None]:
     """Convert ``value`` to the Python value of ``var``'s FMI type.
+
+    An Integer whose description lists codes (:func:`choice_codes`) also takes the name
+    of a code (``"torque"`` -> 1).
 
     Returns
     -------
@@ -140,6 +166,13 @@ def parse_value(var: Variable, value: Any) -> tuple[Any, str | None]:
         ``problem`` is None if the value is acceptable for the type, else a sentence.
     """
     t = var.type
+    if t == "Integer" and isinstance(value, str):
+        codes = choice_codes(var.description)
+        if codes and not value.strip().lstrip("+-").isdigit():
+            if value.strip() in codes:
+                return codes[value.strip()], None
+            listed = ", ".join(f"{c} = {n}" for n, c in codes.items())
+            return None, f"{value!r} is none of the choices of {var.name} (Integer codes: {listed})"
     try:
         if t == "Real":
             if isinstance(value, bool):
