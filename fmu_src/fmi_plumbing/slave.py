@@ -261,7 +261,7 @@ class PlumbedSlave(Fmi2Slave):
         desc = f"{v.description}{unit_text}"
         discrete = Fmi2Variability.discrete
         if v.causality == "parameter":
-            getter = lambda n=v.name: self._values[n]  # noqa: E731
+            getter = lambda n=v.name, to_fmi=v.to_fmi: to_fmi(self._values[n])  # noqa: E731 - a choice's code
             attrs = dict(causality=Fmi2Causality.parameter, initial=Fmi2Initial.exact,
                          variability=Fmi2Variability.tunable if v.tunable else Fmi2Variability.fixed)
         elif v.causality == "input":
@@ -359,7 +359,13 @@ class PlumbedSlave(Fmi2Slave):
             self._error(f"fmi2Set{kind.capitalize()}: variable {name!r} (valueReference {vr}) is "
                         f"{v.type_name}, not {kind}; value ignored")
             return ERROR
-        value = _CAST[kind](value)
+        try:
+            value = v.from_fmi(value)  # the cast; a choice's code -> its name
+        except ValueError as exc:      # a code out of range: fmi2Error, and kept as set so that
+            self._error(f"fmi2Set{kind.capitalize()}: {exc}")   # initialization refuses it too
+            if v.causality == "parameter":
+                self._set_parameter(v, _CAST[kind](value))
+            return ERROR
         if v.causality == "parameter":
             return self._set_parameter(v, value)
         if v.causality == "input":
@@ -669,7 +675,7 @@ class PlumbedSlave(Fmi2Slave):
         if phase not in _PHASES:
             raise ValueError(f"unknown phase {phase!r}")
         return {
-            "values": {v.name: _CAST[v.type_name](values[v.name]) for v in self._params},
+            "values": {v.name: v.kind(values[v.name]) for v in self._params},   # names, not codes
             "inputs": [_CAST[v.type_name](meta["inputs"][v.name]) for v in self._input_vars],
             "input_set": [1 if meta["input_set"][v.name] else 0 for v in self._input_vars],
             "outputs": [_CAST[v.type_name](meta["outputs"][v.name]) for v in self._output_vars],
