@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_chart.py
 	$(PY) benchmarks/bench_fmu.py
 	$(PY) benchmarks/bench_fmu_step.py
+	$(PY) benchmarks/bench_fmu_c_host.py
 	$(PY) benchmarks/bench_kernel.py
 	$(PY) build/build_rig.py
 	$(PY) benchmarks/bench_rig.py

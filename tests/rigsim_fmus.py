@@ -144,9 +144,13 @@ def clean_env(**extra) -> dict:
     return env
 
 
+_BUILT: dict = {}  # pytest session (its base temp dir) -> the FMU built for it
+
+
 def drillstring_fmu(tmp_path_factory) -> Path:
     """drillstring.fmu: $DRILLSTRING_FMU, the root one if newer than its sources
-    (``build/build_fmu.py``'s ``sources()``), or a build."""
+    (``build/build_fmu.py``'s ``sources()``), or a build (once per session, whichever
+    test module asks first)."""
     import importlib.util
 
     given = os.environ.get("DRILLSTRING_FMU")
@@ -159,10 +163,14 @@ def drillstring_fmu(tmp_path_factory) -> Path:
     spec.loader.exec_module(build_fmu)
     if root_fmu.is_file() and root_fmu.stat().st_mtime > max(p.stat().st_mtime for p in build_fmu.sources()):
         return root_fmu
+    session = str(tmp_path_factory.getbasetemp())
+    if session in _BUILT and _BUILT[session].is_file():
+        return _BUILT[session]
     dest = tmp_path_factory.mktemp("fmu_build") / "drillstring.fmu"
     proc = subprocess.run([sys.executable, str(build), "--dest", str(dest)], cwd=ROOT,
                           env=clean_env(), capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, f"FMU build failed:\n{proc.stdout}\n{proc.stderr}"
+    _BUILT[session] = dest
     return dest
 
 
@@ -223,19 +231,10 @@ def rig_fmus(tmp_path_factory) -> dict:
 
 # --- the Ecos command line, a non-Python host ----------------------------------------------
 def ecos_cli_env(**extra) -> dict:
-    """Environment for running the ``ecos`` CLI on this project's FMUs: the ONE place that
-    says what a non-Python host needs today (pythonfmu 0.7's library takes Python from the
-    host process: libpython preloaded, and the first ``python3`` on PATH is the FMUs'
-    Python, so this venv's ``bin`` goes first) and what the Ecos wheel needs (``libtbb.so.12``
-    from the ``tbb`` wheel, in ``<venv>/lib``, on ``LD_LIBRARY_PATH``). A native FMI layer
-    that starts Python itself will make the preload unnecessary: change only this."""
-    import sysconfig
-
-    env = clean_env(**extra)
-    venv_lib = Path(sys.prefix) / "lib"
-    env["LD_LIBRARY_PATH"] = os.pathsep.join(x for x in (str(venv_lib), env.get("LD_LIBRARY_PATH")) if x)
-    libpython = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("INSTSONAME") or "")
-    if libpython.is_file():
-        env["LD_PRELOAD"] = " ".join(x for x in (str(libpython), env.get("LD_PRELOAD")) if x)
-    env["PATH"] = os.pathsep.join(x for x in (str(Path(sys.executable).parent), env.get("PATH")) if x)
+    """Environment for running the ``ecos`` CLI on this project's FMUs: as ``env -i`` would
+    give (``HOME``, ``PATH=/usr/bin:/bin``; their native FMI layer finds Python itself)
+    plus only what the Ecos wheel needs (``libtbb.so.12`` from the ``tbb`` wheel, in
+    ``<venv>/lib``, on ``LD_LIBRARY_PATH``)."""
+    env = {"HOME": os.environ.get("HOME", "/"), "PATH": "/usr/bin:/bin", **extra}
+    env["LD_LIBRARY_PATH"] = str(Path(sys.prefix) / "lib")
     return env

@@ -526,42 +526,29 @@ def test_rig_of_fmus_in_one_process_is_the_python_rig(fmus, drillstring_fmu, tmp
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux host only")
 def test_non_python_host_runs_each_controller_and_exits_cleanly(fmus, tmp_path):
-    """The C master of tests/test_fmu.py (libpython preloaded): 200 steps, free, exit 0."""
-    import shutil
-    import sysconfig
+    """The project's C host (tests/c_host/, in :func:`chost.host_env` for the library:
+    libpython preloaded for pythonfmu's): 200 steps, free, dlclose, exit 0."""
+    import chost
 
-    import fmpy
-    from fmpy import extract, read_model_description
-    from test_fmu import _C_HOST
-
-    cc = shutil.which("cc") or shutil.which("gcc")
-    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
-    libpython = os.path.join(libdir or "", soname or "")
-    headers = Path(fmpy.__file__).parent / "c-code"
-    if cc is None or not soname or not os.path.isfile(libpython) or not (headers / "fmi2Functions.h").is_file():
-        pytest.skip("needs a C compiler, a shared libpython and FMPy's FMI headers")
-    (tmp_path / "host.c").write_text(_C_HOST)
-    build = subprocess.run([cc, "-O1", f"-I{headers}", "-o", str(tmp_path / "host"), str(tmp_path / "host.c"),
-                            "-ldl"], capture_output=True, text=True)
-    assert build.returncode == 0, build.stderr
-    env = _clean_env(LD_PRELOAD=libpython,
-                     PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+    try:
+        host = chost.build_host(tmp_path)
+    except chost.HostUnavailable as exc:
+        pytest.skip(str(exc))
     for law, path in fmus.items():
-        md = read_model_description(path)
-        where = Path(extract(path, unzipdir=str(tmp_path / law)))
-        lib = where / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-        out = next(v for v in md.modelVariables if v.causality == "output")
-        proc = subprocess.run([str(tmp_path / "host"), str(lib), (where / "resources").as_uri(), md.guid, "200",
-                               str(out.valueReference)], cwd=tmp_path, env=env, capture_output=True, text=True,
-                              timeout=RUN_TIMEOUT)
-        assert proc.returncode == 0, f"{law}: exit {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
-        line = [ln for ln in proc.stdout.splitlines() if ln.startswith("status")][-1]
-        assert line.split()[1] == "0", (law, line)
+        fmu = chost.extract_fmu(path, tmp_path / law)
+        try:
+            fmu.env()
+        except chost.HostUnavailable as exc:
+            pytest.skip(str(exc))
+        out = next(v for v in fmu.variables.values() if v.causality == "output")
+        r = chost.run_host(host, fmu, "--steps", "200", "--step", "0.01", outputs=[out.name],
+                           csv_path=tmp_path / f"{law}.csv", timeout=RUN_TIMEOUT)
+        assert r.returncode == 0 and r.statuses == [] and r.exited_cleanly, f"{law}: {r}"
+        got = r.table()[f"vr{out.valueReference}"]
         # default settings, inputs never set (their port starts), 200 steps of 0.01 s: the plain law
         ctl = LAWS[law]()
         starts = {p.name: p.start for p in ctl.inputs}
         ctl.initial_outputs(starts, t0=0.0)
         for k in range(200):
             expect = ctl.step(k * 0.01, 0.01, starts)[out.name]
-        assert float(line.split()[3]) == expect, (law, line, expect)  # %.17g: exact
-        assert proc.stdout.rstrip().endswith("freed"), law
+        assert len(got) == 201 and got[-1] == expect, (law, got[-1], expect)  # %.17g: exact

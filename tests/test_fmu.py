@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
-import sysconfig
 import sys
 import textwrap
 import zipfile
@@ -572,78 +570,7 @@ def test_fmpy_simulate_refuses_a_bad_parameter_with_its_message_and_no_rows(fmu_
     assert not out.exists()
 
 
-# --- a non-Python host ---------------------------------------------------------------------
-_C_HOST = r"""
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment e, fmi2String name, fmi2Status s, fmi2String cat,
-                   fmi2String msg, ...) {
-    va_list ap; va_start(ap, msg); printf("log %d: ", s); vprintf(msg, ap); printf("\n"); va_end(ap);
-}
-#define GET(T, n) T *n = (T *)dlsym(h, #n); if (!n) { printf("missing %s\n", #n); return 2; }
-int main(int argc, char **argv) {  /* library resources-uri guid n-steps vr */
-    void *h = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!h) { printf("dlopen: %s\n", dlerror()); return 2; }
-    GET(fmi2InstantiateTYPE, fmi2Instantiate) GET(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
-    GET(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)
-    GET(fmi2ExitInitializationModeTYPE, fmi2ExitInitializationMode) GET(fmi2DoStepTYPE, fmi2DoStep)
-    GET(fmi2GetRealTYPE, fmi2GetReal) GET(fmi2TerminateTYPE, fmi2Terminate)
-    GET(fmi2FreeInstanceTYPE, fmi2FreeInstance)
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = fmi2Instantiate("c_host", fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2True);
-    if (!c) { printf("instantiate failed\n"); return 3; }
-    int st = fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-    st |= fmi2EnterInitializationMode(c);
-    st |= fmi2ExitInitializationMode(c);
-    int n = atoi(argv[4]);
-    for (int i = 0; i < n; i++) st |= fmi2DoStep(c, i * 0.01, 0.01, fmi2True);
-    fmi2ValueReference vr = (fmi2ValueReference)atoi(argv[5]);
-    double y = 0.0;
-    st |= fmi2GetReal(c, &vr, 1, &y);
-    printf("status %d value %.17g\n", st, y);
-    fmi2Terminate(c);
-    fmi2FreeInstance(c);
-    dlclose(h);
-    printf("freed\n");
-    fflush(stdout);
-    return 0;
-}
-"""
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux host only")
-def test_non_python_host_runs_and_exits_cleanly(fmu_path, tmp_path):
-    """A C master (LD_PRELOAD libpython, the venv's python3 first on PATH) runs the FMU
-    and exits 0: before the PyState pin this crashed at exit every time."""
-    import fmpy
-    from fmpy import extract, read_model_description
-
-    cc = shutil.which("cc") or shutil.which("gcc")
-    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
-    libpython = os.path.join(libdir or "", soname or "")
-    headers = Path(fmpy.__file__).parent / "c-code"
-    if cc is None or not soname or not os.path.isfile(libpython) or not (headers / "fmi2Functions.h").is_file():
-        pytest.skip("needs a C compiler, a shared libpython and FMPy's FMI headers")
-    (tmp_path / "host.c").write_text(_C_HOST)
-    build = subprocess.run([cc, "-O1", f"-I{headers}", "-o", str(tmp_path / "host"), str(tmp_path / "host.c"),
-                            "-ldl"], capture_output=True, text=True)
-    assert build.returncode == 0, build.stderr
-    md = read_model_description(str(fmu_path))
-    where = Path(extract(str(fmu_path), unzipdir=str(tmp_path / "unzipped")))
-    lib = where / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    vr = {v.name: v.valueReference for v in md.modelVariables}["bit_speed"]
-    env = clean_env(LD_PRELOAD=libpython,
-                     PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
-    proc = subprocess.run([str(tmp_path / "host"), str(lib), (where / "resources").as_uri(), md.guid, "200",
-                           str(vr)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=RUN_TIMEOUT)
-    assert proc.returncode == 0, f"exit {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("status")][-1]
-    assert line.split()[1] == "0" and float(line.split()[3]) == float(line.split()[3])
-    assert proc.stdout.rstrip().endswith("freed")
+# (a non-Python host, the C host of tests/c_host/, is tested in tests/test_c_host.py)
 
 
 _TUNE = r'''

@@ -37,7 +37,7 @@ from .delay_buffer import buffer_find_delay_hinted, buffer_push_counted
 from .laws import friction_coefficient, hb_stress
 from .model import bit_rock_constants, torsional_block
 
-__all__ = ["KernelModel", "pack_model", "flatten_model", "model_view", "step_held_flat", "rhs", "advance", "advance_intervals", "substeps", "INFO_FIELDS",
+__all__ = ["KernelModel", "pack_model", "rhs", "advance", "advance_intervals", "substeps", "INFO_FIELDS",
            "STATUS_TEXT", "N_INPUTS"]
 
 STICK_RELAXATION = 0.02  # s, decay time of the residual bit speed inside the stick band
@@ -146,82 +146,6 @@ def pack_model(basis, steady, params) -> KernelModel:
         c(steady.int_eta_inertia), c(steady.int_eta_curvature),
         c(tor.int_psi_inertia), c(tor.int_psi_curvature),
         c(steady.axial_drag), c(steady.torsional_drag), np.zeros(basis.mud_w.shape[0]))
-
-
-#: dimensions of the KernelModel fields, in order (model_view builds each with its own)
-MODEL_NDIM = (1, 2, 2, 1, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 2, 2, 1, 1, 1, 1, 1, 1, 1)
-
-
-def flatten_model(m: KernelModel) -> tuple[np.ndarray, np.ndarray]:
-    """Every array of a KernelModel in one float64 array, and where each lies.
-
-    Returns ``(flat, layout)``: ``layout[k] = (offset, rows, columns)`` of field k
-    (columns 1 for a vector).  A compiled call unboxes each array argument (about 0.1 us
-    apiece, the larger part of a 1 ms FMU step with the model's 29 arrays): the per-step
-    entry :func:`step_held_flat` takes these two and rebuilds the model as views
-    (:func:`model_view`), the very types of :func:`pack_model`'s, so every kernel it calls
-    is the same compiled code.  The model must not change afterwards (it does not: the
-    simulator packs it once; ``node_work`` is scratch).
-    """
-    ndim = tuple(getattr(m, f).ndim for f in KernelModel._fields)
-    if ndim != MODEL_NDIM:
-        raise ValueError(f"KernelModel field dimensions {ndim} differ from MODEL_NDIM {MODEL_NDIM}")
-    layout = np.zeros((len(KernelModel._fields), 3), dtype=np.int64)
-    parts, offset = [], 0
-    for k, name in enumerate(KernelModel._fields):
-        a = np.ascontiguousarray(getattr(m, name), dtype=np.float64)
-        layout[k] = (offset, a.shape[0], a.shape[1] if a.ndim == 2 else 1)
-        parts.append(a.ravel())
-        offset += a.size
-    return np.concatenate(parts), layout
-
-
-@njit
-def _field1(flat, layout, k):
-    o = layout[k, 0]
-    return flat[o:o + layout[k, 1]]
-
-
-@njit
-def _field2(flat, layout, k):
-    o = layout[k, 0]
-    rows, cols = layout[k, 1], layout[k, 2]
-    return flat[o:o + rows * cols].reshape((rows, cols))
-
-
-@njit
-def model_view(flat, layout):
-    """The KernelModel of :func:`flatten_model`'s arrays, as views (no copy)."""
-    return KernelModel(
-        _field1(flat, layout, 0),
-        _field2(flat, layout, 1),
-        _field2(flat, layout, 2),
-        _field1(flat, layout, 3),
-        _field1(flat, layout, 4),
-        _field1(flat, layout, 5),
-        _field1(flat, layout, 6),
-        _field1(flat, layout, 7),
-        _field1(flat, layout, 8),
-        _field1(flat, layout, 9),
-        _field1(flat, layout, 10),
-        _field1(flat, layout, 11),
-        _field2(flat, layout, 12),
-        _field2(flat, layout, 13),
-        _field2(flat, layout, 14),
-        _field2(flat, layout, 15),
-        _field2(flat, layout, 16),
-        _field2(flat, layout, 17),
-        _field2(flat, layout, 18),
-        _field2(flat, layout, 19),
-        _field2(flat, layout, 20),
-        _field2(flat, layout, 21),
-        _field1(flat, layout, 22),
-        _field1(flat, layout, 23),
-        _field1(flat, layout, 24),
-        _field1(flat, layout, 25),
-        _field1(flat, layout, 26),
-        _field1(flat, layout, 27),
-        _field1(flat, layout, 28))
 
 
 @njit
@@ -655,17 +579,6 @@ def step_held(z, theta, clock, omega_prev, top_projection, u, m, times, values, 
     for k in range(out_index.shape[0]):
         out[k] = info[out_index[k]]
     return STATUS_OK, n_sub, dt
-
-
-@njit
-def step_held_flat(z, theta, clock, omega_prev, top_projection, u, model_flat, model_layout, times, values, meta,
-                   hint, info, work, out_index, out, jump_start, time_step, dt, t_end, origin, omega_top, hook_load,
-                   top_drive_torque, block_velocity):
-    """:func:`step_held` with the model as :func:`flatten_model`'s two arrays (the FMU's
-    per-step entry: 15 arrays to unbox instead of 42)."""
-    return step_held(z, theta, clock, omega_prev, top_projection, u, model_view(model_flat, model_layout), times,
-                     values, meta, hint, info, work, out_index, out, jump_start, time_step, dt, t_end, origin,
-                     omega_top, hook_load, top_drive_torque, block_velocity)
 
 
 @njit(_nrt=False)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernel
+from . import kernel, step_args
 from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_fill_steady, buffer_grow,
                            buffer_push_counted, hint_allocate)
 from ._jit import JIT_ENABLED
@@ -101,8 +101,6 @@ class Simulator:
         self.basis = modal_basis(params)
         self.steady = steady_state(params, self.basis)
         self.model = kernel.pack_model(self.basis, self.steady, params)
-        # the per-step entry's model: one flat array and its layout (kernel.flatten_model)
-        self._model_flat, self._model_layout = kernel.flatten_model(self.model)
         nx, nt = self.basis.n_axial, self.model.psi.shape[0]
         self._n = 1 + nx + nt
         self._nx, self._nt = nx, nt
@@ -141,17 +139,19 @@ class Simulator:
                                                          self.model, self.times, self.values, self.meta,
                                                          self.hint, self._info, self._work), self._model_type)
         self._bind()
-        self._step_compiled = _compiled_entry(kernel.step_held_flat, self._step_args + (1e-3, math.nan, 0.0, 0.0, 0.0,
-                                                                                   0.0, 0.0), self._model_type)
+        self._step_compiled = _compiled_entry(step_args.step_bound, self._step_args + (1e-3, math.nan, 0.0, 0.0,
+                                                                                        0.0, 0.0, 0.0))
 
     def _bind(self) -> None:
         """The arrays and constants of every kernel.step_held call, bound once (the per-step
         path passes them as one tuple); rebound whenever an array is replaced (set_state,
         a grown history)."""
-        self._step_args = (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u,
-                           self._model_flat, self._model_layout, self.times, self.values, self.meta, self.hint,
-                           self._info, self._work,
-                           _OUTPUT_INDEX_ARRAY, self._out, self._jump_start, self.time_step)
+        # the arrays stay referenced here while the table of their addresses is in use
+        self._bound_arrays = (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u,
+                              *self.model, self.times, self.values, self.meta, self.hint, self._info, self._work,
+                              _OUTPUT_INDEX_ARRAY, self._out)
+        table = step_args.address_table(self._bound_arrays)
+        self._step_args = (table, self._jump_start, self.time_step)   # drillstring.step_args.step_bound
 
     def _nominal_of(self, steady) -> np.ndarray:
         """Values the inputs hold when never set (signals.INPUTS order)."""

@@ -281,6 +281,27 @@ static int ensure_python(const char *resources, char *err, size_t n_err) {
     return 0;
 }
 
+/* The guid of the FMU's modelDescription.xml (binaries/linux64/../../), "" if unreadable. */
+static void model_guid(char *out, size_t n) {
+    char path[PATH_MAX + 32], text[8192];
+    out[0] = 0;
+    snprintf(path, sizeof path, "%s/../../modelDescription.xml", binaries_dir);
+    FILE *f = fopen(path, "r");
+    if (f == NULL) return;
+    size_t len = fread(text, 1, sizeof text - 1, f);
+    fclose(f);
+    text[len] = 0;
+    const char *g = strstr(text, " guid=\"");
+    if (g == NULL) return;
+    g += 7;
+    size_t k = 0;
+    while (g[k] && g[k] != '"' && k + 1 < n) {
+        out[k] = g[k];
+        k++;
+    }
+    out[k] = 0;
+}
+
 static void log_failure(const fmi2CallbackFunctions *functions, fmi2String name, const char *message) {
     size_t n = strlen(message), k = 0;
     char *text = malloc(2 * n + 1);
@@ -318,6 +339,13 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     if (fmuType != fmi2CoSimulation)
         snprintf(err, sizeof err, "fmi2Instantiate: %s is a co-simulation FMU (fmuType %d asked)", model_identifier,
                  (int)fmuType);
+    char guid[256];
+    model_guid(guid, sizeof guid);
+    if (rc == 0 && guid[0] && (fmuGUID == NULL || strcmp(fmuGUID, guid) != 0)) {
+        snprintf(err, sizeof err, "fmi2Instantiate: GUID %s is not this FMU's (%s, modelDescription.xml): the "
+                 "host loaded another FMU's model description", fmuGUID ? fmuGUID : "(NULL)", guid);
+        rc = -1;
+    }
     pthread_mutex_unlock(&lock);
     if (rc != 0) {
         char message[ERR_SIZE + 300];

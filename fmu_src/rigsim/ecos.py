@@ -20,8 +20,9 @@ What Ecos needs on Linux, set up by :func:`ecos_environment`:
   (RTLD_GLOBAL) before ``import ecospy`` in Python;
 - the execute bit on ``ecospy/binaries/ecos``, which the wheel does not set (set here,
   or the binary is copied to a cache folder when the package is read-only);
-- for Python FMUs in the CLI: libpython preloaded (``LD_PRELOAD``) and the venv's
-  ``bin`` first on ``PATH`` (the FMU's Python is the first ``python3`` there).
+- nothing for the project's FMUs: their native FMI layer finds and starts Python
+  itself; an FMU with pythonfmu 0.7's own library needs libpython preloaded and the
+  venv's ``bin`` first on ``PATH`` (``ecos_environment(preload_python=True)``).
 
 Ecos facts this relies on (ecospy 0.7.2, its ``ssp.cpp``, ``simulate.hpp``,
 ``simulation.cpp``, ``fixed_step_algorithm.cpp``, ``csv_writer.cpp``):
@@ -118,19 +119,18 @@ def ecos_executable() -> Path:
     return dst
 
 
-def ecos_environment(base: dict | None = None) -> dict:
-    """Environment for the ``ecos`` CLI: libtbb on the loader path, libpython preloaded,
-    this environment's ``bin`` first on PATH."""
+def ecos_environment(base: dict | None = None, preload_python: bool = False) -> dict:
+    """Environment for the ``ecos`` CLI: libtbb on the loader path.  ``preload_python``:
+    also libpython preloaded and this environment's ``bin`` first on PATH, which FMUs
+    built with pythonfmu 0.7's own library need (the project's FMUs do not)."""
     env = dict(os.environ if base is None else base)
     libdir = str(libtbb_path().parent)
     env["LD_LIBRARY_PATH"] = os.pathsep.join(x for x in (libdir, env.get("LD_LIBRARY_PATH")) if x)
-    try:
+    if preload_python:
         pre = str(libpython_path())
         env["LD_PRELOAD"] = " ".join(x for x in (pre, env.get("LD_PRELOAD")) if x)
-    except EcosError:
-        pass
-    bindir = str(Path(sys.executable).parent)
-    env["PATH"] = os.pathsep.join(x for x in (bindir, env.get("PATH")) if x)
+        bindir = str(Path(sys.executable).parent)
+        env["PATH"] = os.pathsep.join(x for x in (bindir, env.get("PATH")) if x)
     return env
 
 

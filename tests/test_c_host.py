@@ -1,0 +1,259 @@
+"""drillstring.fmu in non-Python hosts: the project's C host (tests/c_host/fmi2_host.c)
+and the Ecos command line.
+
+Both run in the environment :func:`chost.host_env` gives for the FMU's library: today
+(pythonfmu 0.7, whose library leaves the Python C API undefined) libpython preloaded and
+the venv's ``bin`` first on ``PATH``; once the project's native FMI layer replaces it
+(the library brings or loads Python itself), a clean ``HOME`` + ``PATH=/usr/bin:/bin``.
+Which one applies is read from the library (:func:`chost.fmu_needs_preload`), so these
+tests prove the native layer unchanged.  References come from FMPy's ``simulate_fmu`` in
+a subprocess (the FMU's bundled packages must not be shadowed).
+"""
+from __future__ import annotations
+
+import csv
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import chost
+from chost import EXIT_LOAD, EXIT_OK, EXIT_STATUS, EXIT_USAGE, HostUnavailable, run_host
+from rigsim_fmus import drillstring_fmu, run_in_subprocess
+
+pytestmark = [pytest.mark.fmu,
+              pytest.mark.skipif(not sys.platform.startswith("linux"), reason="binaries/linux64 hosts only")]
+
+H = 0.01             # communication step of the comparisons
+N_STEPS = 1000       # the default experiment's first 10 s
+OUTPUTS = ["bit_speed", "wob"]
+
+
+@pytest.fixture(scope="session")
+def fmu_path(tmp_path_factory):
+    return drillstring_fmu(tmp_path_factory)
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory):
+    try:
+        return chost.build_host(tmp_path_factory.mktemp("c_host"))
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="module")
+def fmu(fmu_path, tmp_path_factory):
+    extracted = chost.extract_fmu(fmu_path, tmp_path_factory.mktemp("c_host_fmu") / "drillstring")
+    try:
+        extracted.env()
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
+    return extracted
+
+
+@pytest.fixture(scope="module")
+def fmpy_ref(fmu_path, tmp_path_factory):
+    """FMPy's simulate_fmu over the first 10 s at h = 0.01 (default start values)."""
+    return run_in_subprocess(f"""
+import fmpy
+r = fmpy.simulate_fmu({str(fmu_path)!r}, stop_time={N_STEPS * H!r}, output_interval={H!r}, output={OUTPUTS!r})
+out["time"] = r["time"]
+for name in {OUTPUTS!r}:
+    out[name] = r[name]
+""", tmp_path_factory.mktemp("c_host_fmpy"))
+
+
+def steps(n=N_STEPS, h=H):
+    return ("--steps", str(n), "--step", repr(h))
+
+
+@pytest.fixture(scope="module")
+def main_run(host, fmu, tmp_path_factory):
+    """One instance, main thread, the first 10 s."""
+    return run_host(host, fmu, *steps(), outputs=OUTPUTS, csv_path=tmp_path_factory.mktemp("c_host_run") / "a.csv")
+
+
+def col(run, name, fmu, instance=None):
+    key = f"vr{fmu.vr(name)}" if instance is None else f"{instance}.vr{fmu.vr(name)}"
+    return run.table()[key]
+
+
+# --- the host itself ---------------------------------------------------------------------
+def test_host_exit_codes_for_usage_and_load_errors(host, fmu, tmp_path):
+    assert run_host(host, fmu, "--steps", "x").returncode == EXIT_USAGE
+    assert run_host(host, fmu, "--bench", "10").returncode == EXIT_USAGE            # no --bench-input
+    assert run_host(host, fmu, "--real", "3").returncode == EXIT_USAGE             # VR=VALUE
+    assert run_host(host, fmu, "--boolean", "3=2").returncode == EXIT_USAGE
+    r = run_host(host, fmu, "--library", str(tmp_path / "missing.so"))
+    assert r.returncode == EXIT_LOAD and "dlopen failed" in r.stdout, r
+    r = run_host(host, fmu, "--guid", "{not-the-guid}", *steps(2))
+    assert r.returncode in (EXIT_LOAD, EXIT_OK), r   # pythonfmu 0.7 does not check the GUID
+    assert r.stdout.rstrip().endswith(f"host: exit {r.returncode}")
+
+
+def test_a_wrong_guid_is_refused_at_instantiation(host, fmu):
+    """FMI 2.0 (fmi2Instantiate): the GUID checks that the library belongs to this
+    modelDescription; a mismatch gives NULL (the host's exit 3)."""
+    r = run_host(host, fmu, "--guid", "{00000000-0000-0000-0000-000000000000}", *steps(2))
+    assert r.returncode == EXIT_LOAD and "fmi2Instantiate returned NULL" in r.stdout, r
+
+
+def test_environment_follows_the_library(fmu):
+    """The ELF reading agrees with nm; a library that needs libpython preloaded does not
+    load in the clean environment (so the clean runs of the native layer mean something)."""
+    needed, undefined = chost.elf_dynamic(fmu.library)
+    if shutil.which("nm"):
+        nm = subprocess.run(["nm", "-D", "--undefined-only", str(fmu.library)], capture_output=True, text=True)
+        assert {ln.split()[-1].split("@")[0] for ln in nm.stdout.splitlines() if ln.strip()} == undefined
+    assert fmu.native == (not chost.fmu_needs_preload(fmu.library))
+    env = fmu.env()
+    if fmu.native:
+        assert env == chost.host_env(True) and set(env) == {"HOME", "PATH"} and env["PATH"] == "/usr/bin:/bin"
+    else:  # pythonfmu 0.7
+        assert "Py_Initialize" in undefined and not any(n.startswith("libpython") for n in needed)
+        assert "libpython" in env["LD_PRELOAD"] and env["PATH"].split(":")[0] == str(chost.Path(sys.executable).parent)
+
+
+def test_library_needing_preload_does_not_load_in_a_clean_environment(host, fmu):
+    if fmu.native:
+        pytest.skip("the library brings Python itself")
+    r = run_host(host, fmu, *steps(3), env=chost.host_env(True))
+    assert r.returncode == EXIT_LOAD and "undefined symbol" in r.stdout, r
+
+
+def test_non_python_host_runs_and_exits_cleanly(host, fmu, tmp_path):
+    """The C master runs the FMU and exits 0 after fmi2FreeInstance and dlclose: before
+    the PyState pin (docs/fmu.md) pythonfmu 0.7 crashed every non-Python host at exit."""
+    r = run_host(host, fmu, *steps(200), outputs=["bit_speed"], csv_path=tmp_path / "x.csv")
+    assert r.returncode == EXIT_OK, r
+    assert r.exited_cleanly and r.statuses == [], r
+    assert "corrupted" not in r.stderr and "free()" not in r.stderr, r
+    y = col(r, "bit_speed", fmu)
+    assert len(y) == 201 and np.all(np.isfinite(y)) and y[-1] > 0
+
+
+def test_c_host_equals_fmpy_over_the_default_experiment(main_run, fmu, fmpy_ref):
+    r = main_run
+    assert r.returncode == EXIT_OK and r.exited_cleanly and r.statuses == [], r
+    t = r.table()["time"]
+    assert len(t) == N_STEPS + 1 == len(fmpy_ref["time"])
+    np.testing.assert_allclose(t, fmpy_ref["time"], rtol=0, atol=1e-12)
+    for name in OUTPUTS:
+        ref = fmpy_ref[name]
+        np.testing.assert_allclose(col(r, name, fmu), ref, rtol=1e-9, atol=1e-12 * np.max(np.abs(ref)),
+                                   err_msg=name)
+    assert np.ptp(fmpy_ref["bit_speed"]) > 1.0   # a trace with something in it (stick-slip from rest)
+
+
+def test_two_instances_in_one_process_give_identical_traces(host, fmu, main_run, tmp_path):
+    r = run_host(host, fmu, *steps(), "--instances", "2", outputs=OUTPUTS, csv_path=tmp_path / "two.csv")
+    assert r.returncode == EXIT_OK and r.exited_cleanly and r.statuses == [], r
+    for name in OUTPUTS:
+        a, b = col(r, name, fmu, "c_host0"), col(r, name, fmu, "c_host1")
+        np.testing.assert_array_equal(a, b, err_msg=name)
+        np.testing.assert_array_equal(a, col(main_run, name, fmu), err_msg=name)
+
+
+@pytest.mark.parametrize("instances", [1, 2])
+def test_steps_from_a_second_host_thread_give_the_same_numbers(host, fmu, main_run, tmp_path, instances):
+    """Instantiated and initialized in the main thread, stepped from another: the FMU
+    must take Python's lock in whatever thread calls it (a hang here fails by timeout)."""
+    r = run_host(host, fmu, *steps(), "--threads", "--instances", str(instances), outputs=OUTPUTS,
+                 csv_path=tmp_path / "thread.csv", timeout=120)
+    assert r.returncode == EXIT_OK and r.exited_cleanly and r.statuses == [], r
+    for k in range(instances):
+        for name in OUTPUTS:
+            np.testing.assert_array_equal(col(r, name, fmu, None if instances == 1 else f"c_host{k}"),
+                                          col(main_run, name, fmu), err_msg=f"{name} #{k}")
+
+
+def test_bench_mode_reports_consistent_numbers(host, fmu):
+    """No timing threshold: the benchmark's lines are there and agree with each other."""
+    r = run_host(host, fmu, "--step", "0.001", "--out", ",".join(str(fmu.vr(n)) for n in fmu.real_outputs()),
+                 "--csv", "/dev/null", "--bench", "200", "--bench-input", str(fmu.vr("omega_top")),
+                 "--bench-change", "1e-5", "--bench-repeats", "2", "--bench-warmup", "10")
+    assert r.returncode == EXIT_OK and r.exited_cleanly and r.statuses == [], r
+    us, rtf = r.value("us_per_round"), r.value("real_time_factor")
+    assert us > 0 and r.value("median_us_per_round") >= us and r.value("bench_rounds") == 200
+    assert rtf == pytest.approx(1e3 / us, rel=1e-2)
+    assert len(fmu.real_outputs()) == 11
+
+
+# --- a refused parameter -----------------------------------------------------------------
+REFUSED = ("--real", "mud.n_f=2")   # mud.n_f must be in [0, 1]
+
+
+@pytest.fixture(scope="module")
+def refused_run(host, fmu, tmp_path_factory):
+    return run_host(host, fmu, *REFUSED, *steps(10), outputs=["bit_speed"],
+                    csv_path=tmp_path_factory.mktemp("c_host_refused") / "r.csv")
+
+
+def _names_the_parameter(run) -> bool:
+    return any(st in ("Error", "Fatal") and "mud.n_f = 2" in msg and "[0, 1]" in msg for st, _, msg in run.log)
+
+
+def test_refused_parameter_fails_the_run(refused_run, fmu):
+    """What holds with pythonfmu 0.7 and must hold after: the run fails (exit 1), the
+    reason names the parameter and its range, nothing is fatal, no step completes, the
+    host frees the instance and exits cleanly.  pythonfmu 0.7 (seen here):
+    fmi2ExitInitializationMode returns fmi2OK, the first fmi2DoStep fmi2Discard with
+    fmi2Terminated = true and fmi2LastSuccessfulTime = 0, the outputs are NaN."""
+    r = refused_run
+    assert r.returncode == EXIT_STATUS and r.exited_cleanly, r
+    assert _names_the_parameter(r), r
+    assert all(s != "fmi2Fatal" for _, _, s in r.statuses), r
+    first = r.statuses[0]
+    assert first in (("fmi2ExitInitializationMode", "c_host", "fmi2Error"),
+                     ("fmi2DoStep", "c_host", "fmi2Discard")), r
+    if first[0] == "fmi2DoStep":   # pythonfmu 0.7
+        assert r.discards == [dict(instance="c_host", terminated=True, terminated_status="fmi2OK",
+                                   last_successful_time=0.0, time_status="fmi2OK")], r
+        t = r.table()["time"]
+        assert list(t) == [0.0] and np.isnan(col(r, "bit_speed", fmu)[0]), r
+    else:
+        assert len(r.statuses) == 1, r   # the host stops: no step is tried
+
+
+def test_refused_parameter_is_an_error_at_exit_initialization(refused_run):
+    r = refused_run
+    assert r.returncode == EXIT_STATUS, r
+    assert _names_the_parameter(r), r
+    assert r.statuses == [("fmi2ExitInitializationMode", "c_host", "fmi2Error")], r
+    assert r.exited_cleanly, r
+
+
+# --- the Ecos command line ---------------------------------------------------------------
+def _ecos_csv(path):
+    with open(path, newline="") as f:
+        rows = [[c.strip() for c in row] for row in csv.reader(f) if row]
+    header = rows[0]
+    return {h: [row[j] for row in rows[1:]] for j, h in enumerate(header)}
+
+
+@pytest.mark.slow
+def test_ecos_cli_runs_drillstring_fmu_in_the_host_environment(fmu, fmu_path, fmpy_ref, tmp_path):
+    """``ecos simulate`` (ecospy's C++ CLI) in the same environment as the C host, plus
+    only libtbb's directory: exit 0 and FMPy's bit speed at 5 s (its CSV has 6 decimals)."""
+    try:
+        exe = chost.ecos_cli(tmp_path)
+        env = chost.ecos_env(fmu.env())
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
+    assert set(env) - set(fmu.env()) == {"LD_LIBRARY_PATH"}
+    run = tmp_path / "run"
+    run.mkdir()
+    proc = subprocess.run([str(exe), "simulate", "--path", str(fmu_path), "--stopTime", "5", "--stepSize", "0.01"],
+                          cwd=run, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    table = _ecos_csv(run / (fmu_path.stem + ".csv"))   # written to the working directory
+    time = np.array([float(x) for x in table["time"]])
+    bit_speed = np.array([float(x) for x in table["instance::bit_speed[REAL]"]])
+    assert len(time) == 501 and time[-1] == pytest.approx(5.0, abs=1e-9), time[-3:]
+    k = int(np.argmin(np.abs(fmpy_ref["time"] - 5.0)))
+    assert fmpy_ref["time"][k] == pytest.approx(5.0, abs=1e-12)
+    assert bit_speed[-1] == pytest.approx(fmpy_ref["bit_speed"][k], abs=1e-6)
+    np.testing.assert_allclose(bit_speed, fmpy_ref["bit_speed"][:501], rtol=0, atol=1e-6)
