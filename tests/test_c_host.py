@@ -257,3 +257,51 @@ def test_ecos_cli_runs_drillstring_fmu_in_the_host_environment(fmu, fmu_path, fm
     assert fmpy_ref["time"][k] == pytest.approx(5.0, abs=1e-12)
     assert bit_speed[-1] == pytest.approx(fmpy_ref["bit_speed"][k], abs=1e-6)
     np.testing.assert_allclose(bit_speed, fmpy_ref["bit_speed"][:501], rtol=0, atol=1e-6)
+
+
+# --- how the native layer finds Python in a host without one ---------------------------------
+def _native_only(fmu):
+    if not fmu.native:
+        pytest.skip("pythonfmu's library takes Python from the host")
+
+
+def test_the_override_names_the_python_to_start(host, fmu, tmp_path):
+    """DRILLSTRING_FMU_PYTHON=<this venv's python>: the FMU asks it for its runtime and
+    runs as with the recorded one (same numbers)."""
+    _native_only(fmu)
+    env = {**chost.host_env(True), "DRILLSTRING_FMU_PYTHON": sys.executable}
+    a = run_host(host, fmu, *steps(50), outputs=["bit_speed"], csv_path=tmp_path / "a.csv")
+    b = run_host(host, fmu, *steps(50), outputs=["bit_speed"], csv_path=tmp_path / "b.csv", env=env)
+    assert a.returncode == EXIT_OK and b.returncode == EXIT_OK, (a, b)
+    np.testing.assert_array_equal(col(a, "bit_speed", fmu), col(b, "bit_speed", fmu))
+
+
+@pytest.mark.parametrize("case", ["override_missing", "runtime_missing", "other_version", "no_packages"])
+def test_no_usable_python_gives_null_and_one_message_saying_how_to_fix_it(host, fmu, tmp_path, case):
+    _native_only(fmu)
+    import shutil
+
+    where = tmp_path / "fmu"
+    shutil.copytree(fmu.dir, where)
+    broken = chost.ExtractedFmu(where, fmu.model_identifier, fmu.guid, fmu.variables)
+    runtime = where / "resources" / "python_runtime.txt"
+    env = chost.host_env(True)
+    text = runtime.read_text()
+    if case == "override_missing":
+        env["DRILLSTRING_FMU_PYTHON"] = "/nonexistent/python3"
+        expect = ["DRILLSTRING_FMU_PYTHON=/nonexistent/python3", "could not be run"]
+    elif case == "runtime_missing":
+        runtime.unlink()
+        expect = ["python_runtime.txt", "is missing"]
+    elif case == "other_version":
+        runtime.write_text(text.replace("version=3.", "version=2."))
+        expect = ["is Python 2.", "built for Python 3."]
+    else:   # the recorded path lacks numpy: the slave cannot be imported
+        runtime.write_text("\n".join(ln for ln in text.splitlines() if "site-packages" not in ln) + "\n")
+        expect = ["ModuleNotFoundError", "numpy", "requirements.txt"]
+    r = run_host(host, broken, *steps(2), env=env)
+    assert r.returncode == EXIT_LOAD, r               # fmi2Instantiate returned NULL
+    errors = [m for st, cat, m in r.log if st.lower().startswith("error")]
+    assert len(errors) == 1, r.log                    # one message ...
+    for piece in expect + ["DRILLSTRING_FMU_PYTHON"]:  # ... saying what was looked for and how to fix it
+        assert piece in errors[0], (piece, errors[0])

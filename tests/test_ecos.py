@@ -35,7 +35,8 @@ def test_ecos_cli_is_set_up(tmp_path):
     assert libtbb_path().name == "libtbb.so.12"
     env = ecos_environment()
     assert str(libtbb_path().parent) in env["LD_LIBRARY_PATH"].split(os.pathsep)
-    assert "libpython" in env["LD_PRELOAD"]
+    assert "LD_PRELOAD" not in env or "libpython" not in env["LD_PRELOAD"]   # the project's FMUs need none
+    assert "libpython" in ecos_environment(preload_python=True)["LD_PRELOAD"]   # pythonfmu 0.7's library
 
 
 def test_ecos_cli_loop_equals_master_jacobi(loop_ssp, tmp_path):
@@ -149,3 +150,10 @@ out["bit_speed"] = r["drillstring.bit_speed"]
 """, tmp_path)
     np.testing.assert_allclose(cli["drillstring.bit_speed"], master["bit_speed"], rtol=0,
                                atol=CSV_RESOLUTION)
+
+
+def test_only_fmus_on_pythonfmus_own_library_get_libpython_preloaded(lags, tmp_path_factory):  # noqa: F811
+    from rigsim.ecos import needs_python_preload
+
+    assert needs_python_preload(lags["speed"])                          # pythonfmu 0.7's library
+    assert not needs_python_preload(drillstring_fmu(tmp_path_factory))   # the native FMI layer

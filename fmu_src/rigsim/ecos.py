@@ -62,7 +62,7 @@ from .master import CoSimulationError, RigResult
 from .structure import SystemStructureError, load_system
 from .validation import resolve_parameters, validate
 
-__all__ = ["EcosError", "ecos_environment", "ecos_executable", "libtbb_path", "libpython_path",
+__all__ = ["EcosError", "ecos_environment", "needs_python_preload", "ecos_executable", "libtbb_path", "libpython_path",
            "run_ecos", "read_ecos_csv"]
 
 
@@ -117,6 +117,29 @@ def ecos_executable() -> Path:
         shutil.copy2(src, dst)
         dst.chmod(0o755)
     return dst
+
+
+def needs_python_preload(path) -> bool:
+    """True when an FMU (or an FMU inside an SSP) is a pythonfmu FMU still on pythonfmu
+    0.7's own library, which takes Python from the host process: in the CLI it needs
+    libpython preloaded.  The project's FMUs carry the native layer
+    (``binaries/linux64/fmi2_python_bridge.so``) and start Python themselves."""
+    import io
+    import zipfile
+
+    def pythonfmu_library(names) -> bool:
+        return "resources/slavemodule.txt" in names and "binaries/linux64/fmi2_python_bridge.so" not in names
+
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+        if Path(path).suffix == ".fmu":
+            return pythonfmu_library(names)
+        for name in names:
+            if name.endswith(".fmu"):
+                with zipfile.ZipFile(io.BytesIO(zf.read(name))) as inner:
+                    if pythonfmu_library(inner.namelist()):
+                        return True
+    return False
 
 
 def ecos_environment(base: dict | None = None, preload_python: bool = False) -> dict:
@@ -353,7 +376,8 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
                 cmd.append("--noParallel")
             if set_name:
                 cmd += ["--parameterSet", set_name]
-            proc = subprocess.run(cmd, cwd=out, env=ecos_environment(), capture_output=True,
+            env = ecos_environment(preload_python=needs_python_preload(run_path))
+            proc = subprocess.run(cmd, cwd=out, env=env, capture_output=True,
                                   text=True, timeout=timeout)
             wall = _time.perf_counter() - start
             log = proc.stdout + proc.stderr
