@@ -206,6 +206,20 @@ class DrillString(PlumbedSlave):
             out[_N_OUTPUTS + 1] = m.stable
         return None
 
+    def native_step(self) -> tuple[int, int]:
+        """The simulator's C step (drillstring.step_args.fast_step) while a step needs no
+        Python: a model built, not failed, and no margin to refresh along the run."""
+        sim, margin = self._sim, self._margin
+        if sim is None or sim.failed or margin is None or margin.interval > 0.0:
+            return (0, 0)
+        return sim.fast_step()
+
+    def finish_model_step(self, status: int, done: int, length: float) -> None:
+        try:
+            self._sim.finish_step(status, done, length)
+        except SimulationError as exc:
+            raise StepFailed(f"SimulationError: {exc}") from None
+
     def model_state(self) -> tuple[dict, dict]:
         arrays = {f"sim/{k}": np.array(v, copy=True) for k, v in self._sim.get_state().items()}
         return {"nominal": dict(self._nominal), "margin": self._margin.get_state()}, arrays

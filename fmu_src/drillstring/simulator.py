@@ -146,12 +146,17 @@ class Simulator:
         """The arrays and constants of every kernel.step_held call, bound once (the per-step
         path passes them as one tuple); rebound whenever an array is replaced (set_state,
         a grown history)."""
-        # the arrays stay referenced here while the table of their addresses is in use
+        # the arrays stay referenced here while the table of their addresses is in use; the
+        # table itself is refilled in place (its address is the native FMI layer's context)
         self._bound_arrays = (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u,
                               *self.model, self.times, self.values, self.meta, self.hint, self._info, self._work,
                               _OUTPUT_INDEX_ARRAY, self._out)
-        table = step_args.address_table(self._bound_arrays)
-        self._step_args = (table, self._jump_start, self.time_step)   # drillstring.step_args.step_bound
+        if getattr(self, "_step_params", None) is None:
+            self._step_params = np.array([self.time_step, self._hook_low, self._hook_high])
+            self._step_table = None
+        self._step_table = step_args.address_table(self._bound_arrays, self._jump_start, self._step_params,
+                                                   self._step_table)
+        self._step_args = (self._step_table,)   # drillstring.step_args.step_bound
 
     def _nominal_of(self, steady) -> np.ndarray:
         """Values the inputs hold when never set (signals.INPUTS order)."""
@@ -388,6 +393,27 @@ class Simulator:
         """:meth:`step_to` without the returned list: the outputs are in the array given to
         :meth:`bind_outputs` (signals.OUTPUTS order, flags as 0.0 / 1.0)."""
         self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
+
+    def fast_step(self) -> tuple[int, int]:
+        """(address of :data:`drillstring.step_args.fast_step`, its context) for a caller in
+        C (the native FMI layer): ``fast_step(context, t_end, dt, start_time, inputs,
+        result)`` is :meth:`step_to` without Python while it returns 0; on 1 call
+        :meth:`finish_step` with ``result``, on 2 call :meth:`step_to` (it raises with the
+        reasons).  (0, 0) without numba.  The context stays valid for the simulator's life
+        and is refused (not to be called) once the simulation failed (check :attr:`failed`)."""
+        address = step_args.fast_step_address()
+        return (address, int(self._step_table.ctypes.data)) if address else (0, 0)
+
+    @property
+    def failed(self) -> str:
+        """Why the simulation cannot go on ("" while it can)."""
+        return self._failed
+
+    def finish_step(self, status: int, done: int, length: float) -> None:
+        """Finish a step that :meth:`fast_step`'s C function stopped early (its result:
+        the kernel's status, internal steps done, step length): grow the history and go
+        on, or raise SimulationError."""
+        self._finish(int(status), int(done), float(length))
 
     def _step_held(self, dt, t_end, start_time, w, hl, tq, bv) -> None:
         """The step of :meth:`step` and :meth:`step_to`: the checks (one chained comparison,

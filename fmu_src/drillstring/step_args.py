@@ -1,32 +1,44 @@
-"""The arrays of one compiled step, passed as one table of addresses: an FMU's doStep
-unboxes one small array, not 43 arrays.
+"""The arrays of one compiled step as one table of addresses, and the step itself as a
+C function: an FMU's doStep unboxes one small array from Python, or runs no Python.
 
-A call from Python into compiled code unboxes every array argument (about 50 ns each
-here): :func:`drillstring.kernel.step_held` takes 14 arrays and the 29 of the
-:class:`~drillstring.kernel.KernelModel`, so 2.2 us of a 3.1 us 1 ms step went to the call
-boundary (measured with a compiled function of the same signature that returns at
-once).  Binding them in a numba ``StructRef`` removes the unboxing but adds it back as
-reference counting (every field read increfs its arrays: the step was no faster).  So
-:func:`address_table` records each array's data address and shape once (rebuilt
-whenever the simulator replaces an array: set_state, a grown history, bound outputs),
-and :func:`step_bound` rebuilds them inside compiled code as ``carray`` views (no
-reference counts: the views own nothing) and runs ``step_held`` on them, the same
-compiled physics.  The table holds raw addresses: the caller keeps the arrays alive
-while it uses the table (:class:`drillstring.simulator.Simulator` keeps the tuple it
-was built from).  Without numba the table is the tuple of arrays itself and the very
-same function runs as plain Python.
+A call from Python into compiled code unboxes every array argument: :func:`drillstring.
+kernel.step_held` takes 14 arrays and the 29 of the :class:`~drillstring.kernel.
+KernelModel`.  Binding them in a numba ``StructRef`` removes the unboxing but adds it
+back as reference counting (every field read increfs its arrays: no faster).  So
+:func:`address_table` records each array's data address and shape once, in a table the
+simulator keeps for its whole life and refills in place whenever it replaces an array
+(set_state, a grown history, bound outputs), and the compiled code rebuilds the arrays
+as ``carray`` views (no reference counts: the views own nothing):
+
+* :func:`step_bound` (from Python): ``step_held`` on the table's arrays, the same
+  compiled physics (0.4 us less per 1 ms step than 43 array arguments);
+* :data:`fast_step` (a C function, numba ``cfunc``): the input checks of
+  ``Simulator.step_to`` and the step, callable by the native FMI layer without Python:
+  ``int64 fast_step(int64 *table, double t_end, double dt, double *inputs, double *result)``
+  returns 0 (stepped: outputs written, clock moved), 1 (the kernel stopped early:
+  ``result`` holds status, internal steps done, step length; Python finishes the step) or
+  2 (an input or the step size out of range: nothing done; Python refuses the step with
+  its messages).
+
+Row 0 of the table is a header: (jump_start, address of the float64 parameters
+``[time_step, hook_low, hook_high]``, 0).  The table holds raw addresses: the caller
+keeps the arrays alive while the table is in use (:class:`drillstring.simulator.
+Simulator` keeps the tuple it was built from).  Without numba the table is (jump_start, params, the
+arrays) and :func:`step_bound` runs as plain Python; there is no C function.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from . import kernel
 from ._jit import JIT_ENABLED, njit
 
-__all__ = ["ARRAYS", "address_table", "step_bound"]
+__all__ = ["ARRAYS", "address_table", "step_bound", "fast_step_address", "INPUT_LIMITS"]
 
 #: (name, dtype kind "f" float64 / "i" int64, ndim) of every array step_held takes, in
-#: its order (the model's fields as ``model.<field>``); step_bound's views follow it
+#: its order (the model's fields as ``model.<field>``); the table's rows 1.. follow it
 ARRAYS = (
     ('z', 'f', 1),
     ('theta', 'f', 1),
@@ -73,26 +85,36 @@ ARRAYS = (
     ('out', 'f', 1),
 )
 
+#: |omega_top| rad/s, |top_drive_torque| N.m, |block_velocity| m/s accepted by a step
+#: (Simulator.check_inputs says why; the hook-load range is the simulator's own)
+INPUT_LIMITS = (1000.0, 1e7, 10.0)
 
-def address_table(arrays) -> np.ndarray:
-    """(address, rows, columns) of each array of ``arrays`` (ARRAYS order, the model's 29
-    in place of ``model.*``); checks dtype, dimension and contiguity against ARRAYS."""
+
+def address_table(arrays, jump_start: int, params: np.ndarray, table: np.ndarray | None = None):
+    """The table of ``arrays`` (ARRAYS order, the model's 29 in place of ``model.*``),
+    filled into ``table`` when given (its address stays the same); checks dtype,
+    dimension and contiguity against ARRAYS.  ``params``: float64 ``[time_step,
+    hook_low, hook_high]`` (kept alive by the caller)."""
     if not JIT_ENABLED:
-        return tuple(arrays)
+        return (jump_start, params, tuple(arrays))
     if len(arrays) != len(ARRAYS):
         raise ValueError(f"{len(arrays)} arrays for the {len(ARRAYS)} of ARRAYS")
-    table = np.zeros((len(ARRAYS), 3), dtype=np.int64)
+    if table is None:
+        table = np.zeros((len(ARRAYS) + 1, 3), dtype=np.int64)
+    if params.dtype != np.float64 or params.shape != (3,):
+        raise TypeError("params: expected float64 [time_step, hook_low, hook_high]")
+    table[0] = (jump_start, params.ctypes.data, 0)
     for k, ((name, kind, ndim), a) in enumerate(zip(ARRAYS, arrays)):
         dtype = np.float64 if kind == "f" else np.int64
         if not isinstance(a, np.ndarray) or a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
             raise TypeError(f"step array {name}: expected a C-contiguous {np.dtype(dtype)} array of {ndim} "
                             f"dimension(s), got {type(a).__name__} {getattr(a, 'dtype', '')} {getattr(a, 'shape', '')}")
-        table[k] = (a.ctypes.data, a.shape[0], a.shape[1] if ndim == 2 else 1)
+        table[k + 1] = (a.ctypes.data, a.shape[0], a.shape[1] if ndim == 2 else 1)
     return table
 
 
 if JIT_ENABLED:
-    from numba import types
+    from numba import cfunc, types
     from numba.extending import intrinsic
     from numba.np.numpy_support import carray
 
@@ -123,14 +145,12 @@ if JIT_ENABLED:
         return carray(_i64_pointer(table[k, 0]), table[k, 1])
 
     @njit
-    def step_bound(table, jump_start, time_step, dt, t_end, origin, omega_top, hook_load, top_drive_torque,
-                   block_velocity):
+    def step_bound(table, dt, t_end, origin, omega_top, hook_load, top_drive_torque, block_velocity):
         """:func:`drillstring.kernel.step_held` on the arrays of :func:`address_table`."""
         m = kernel.KernelModel(
-            _f1(table, 6),
-        _f2(table, 7),
+            _f1(table, 7),
         _f2(table, 8),
-        _f1(table, 9),
+        _f2(table, 9),
         _f1(table, 10),
         _f1(table, 11),
         _f1(table, 12),
@@ -139,7 +159,7 @@ if JIT_ENABLED:
         _f1(table, 15),
         _f1(table, 16),
         _f1(table, 17),
-        _f2(table, 18),
+        _f1(table, 18),
         _f2(table, 19),
         _f2(table, 20),
         _f2(table, 21),
@@ -149,23 +169,52 @@ if JIT_ENABLED:
         _f2(table, 25),
         _f2(table, 26),
         _f2(table, 27),
-        _f1(table, 28),
+        _f2(table, 28),
         _f1(table, 29),
         _f1(table, 30),
         _f1(table, 31),
         _f1(table, 32),
         _f1(table, 33),
-        _f1(table, 34))
-        return kernel.step_held(_f1(table, 0), _f1(table, 1), _f1(table, 2), _f1(table, 3), _f1(table, 4), _f1(table, 5), m,
-                                _f1(table, 35), _f2(table, 36), _i1(table, 37), _f1(table, 38),
-                                _f1(table, 39), _f2(table, 40), _i1(table, 41), _f1(table, 42),
-                                jump_start, time_step, dt, t_end, origin, omega_top, hook_load, top_drive_torque,
+        _f1(table, 34),
+        _f1(table, 35))
+        params = carray(_f64_pointer(table[0, 1]), 3)
+        return kernel.step_held(_f1(table, 1), _f1(table, 2), _f1(table, 3), _f1(table, 4), _f1(table, 5), _f1(table, 6), m,
+                                _f1(table, 36), _f2(table, 37), _i1(table, 38), _f1(table, 39),
+                                _f1(table, 40), _f2(table, 41), _i1(table, 42), _f1(table, 43),
+                                table[0, 0], params[0], dt, t_end, origin, omega_top, hook_load, top_drive_torque,
                                 block_velocity)
+
+    _LIMITS = INPUT_LIMITS
+
+    @cfunc(types.int64(types.CPointer(types.int64), types.float64, types.float64, types.float64,
+                       types.CPointer(types.float64), types.CPointer(types.float64)), cache=True)
+    def fast_step(table_address, t_end, dt, origin, inputs, result):
+        """The step of Simulator.step_to without Python (see the module docstring)."""
+        table = carray(table_address, (44, 3))
+        params = carray(_f64_pointer(table[0, 1]), 3)
+        w, hl, tq, bv = inputs[0], inputs[1], inputs[2], inputs[3]
+        if not (-_LIMITS[0] <= w <= _LIMITS[0] and params[1] <= hl <= params[2]
+                and -_LIMITS[1] <= tq <= _LIMITS[1] and -_LIMITS[2] <= bv <= _LIMITS[2]
+                and 0.0 < dt < math.inf):
+            return 2
+        status, done, length = step_bound(table, dt, t_end, origin, w, hl, tq, bv)
+        result[0] = status
+        result[1] = done
+        result[2] = length
+        return 0 if status == kernel.STATUS_OK else 1
+
+    def fast_step_address() -> int:
+        """Address of :data:`fast_step` (for the native FMI layer)."""
+        return fast_step.address
 else:
-    def step_bound(table, jump_start, time_step, dt, t_end, origin, omega_top, hook_load, top_drive_torque,
-                   block_velocity):
+    def step_bound(table, dt, t_end, origin, omega_top, hook_load, top_drive_torque, block_velocity):
         """:func:`drillstring.kernel.step_held` on the arrays of :func:`address_table` (plain Python)."""
-        state, model, rest = table[:6], kernel.KernelModel(*table[6:6 + len(kernel.KernelModel._fields)]), \
-            table[6 + len(kernel.KernelModel._fields):]
-        return kernel.step_held(*state, model, *rest, jump_start, time_step, dt, t_end, origin, omega_top, hook_load,
-                                top_drive_torque, block_velocity)
+        jump_start, params, arrays = table
+        n_model = len(kernel.KernelModel._fields)
+        model = kernel.KernelModel(*arrays[6:6 + n_model])
+        return kernel.step_held(*arrays[:6], model, *arrays[6 + n_model:], jump_start, params[0], dt, t_end, origin,
+                                omega_top, hook_load, top_drive_torque, block_velocity)
+
+    def fast_step_address() -> int:
+        """No C function without numba: 0."""
+        return 0

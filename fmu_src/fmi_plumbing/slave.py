@@ -55,7 +55,7 @@ from pythonfmu.enums import Fmi2Status
 
 from .model_description import finish_model_description
 from .state import STATE_MAGIC, state_from_bytes, state_to_bytes
-from .store import FAST_GET, FAST_SET, Store
+from .store import FAST_GET, FAST_SET, FAST_STEP, REFUSED, Store
 from .variables import CAST as _CAST, FALLBACK as _FALLBACK
 from .variables import InitializationError, StepFailed, StepRefused, Var, same_value
 
@@ -113,12 +113,9 @@ class PlumbedSlave(Fmi2Slave):
         self._values = {v.name: v.start for v in self._params}
         self._nonfinite = set()        # names of inputs holding a non-finite Real
         self._phase = "instantiated"   # -> initialization -> initialized -> terminated
-        self._t0 = 0.0                 # start time (fmi2SetupExperiment)
-        self._time = 0.0               # the FMU's clock once initialized
         self._ready = False            # the model was built at initialization
         self._init_error = None        # why initialization failed
         self._failure = None           # why the model cannot continue
-        self._refused = False          # the last doStep was refused or failed (fmi2Terminated)
         self._preview_cache = None     # (parameter values, outputs before initialization)
         self._meta: dict[int, Var] = {}  # valueReference -> Var
         self._echoed = set()           # error texts already written to stderr
@@ -132,7 +129,34 @@ class PlumbedSlave(Fmi2Slave):
             self._store.inputs[k] = _FALLBACK[v.type_name]
         for k, v in enumerate(self._output_vars):   # what a failed initialization reads
             self._store.outputs[k] = _FALLBACK[v.type_name]
+        # the FMU's clock (once initialized), the start time (fmi2SetupExperiment) and
+        # whether the last doStep was refused or failed (fmi2Terminated) live in the store
         self._check_bundled_packages()
+
+    # --- values kept in the store (the native layer reads and writes them) ----------------
+    @property
+    def _time(self) -> float:
+        return self._store.clock[0]
+
+    @_time.setter
+    def _time(self, value: float) -> None:
+        self._store.clock[0] = value
+
+    @property
+    def _t0(self) -> float:
+        return self._store.clock[1]
+
+    @_t0.setter
+    def _t0(self, value: float) -> None:
+        self._store.clock[1] = value
+
+    @property
+    def _refused(self) -> bool:
+        return bool(self._store.flags[REFUSED])
+
+    @_refused.setter
+    def _refused(self, value: bool) -> None:
+        self._store.flags[REFUSED] = 1 if value else 0
 
     # --- hooks a slave implements ------------------------------------------------------
     def preview_outputs(self) -> dict:
@@ -181,6 +205,18 @@ class PlumbedSlave(Fmi2Slave):
 
     def drop_model(self) -> None:
         """Forget the model (restoring a state taken before initialization)."""
+
+    def native_step(self) -> tuple[int, int]:
+        """(address, context) of a C function that does :meth:`step_model` without Python
+        (see :mod:`fmi_plumbing.store`), or (0, 0): the native layer then calls
+        :meth:`fmi2_do_step`.  Asked whenever what the layer may do changes; a slave
+        returns (0, 0) whenever a step needs its Python (default: always)."""
+        return (0, 0)
+
+    def finish_model_step(self, status: int, done: int, length: float) -> None:
+        """Finish a step the C function of :meth:`native_step` stopped early (its
+        ``result``); raise :class:`StepFailed` when the model cannot go on."""
+        raise StepFailed("the model has no way to finish a native step")
 
     def tune(self, name: str, value) -> None:
         """A tunable parameter set after initialization; raise ValueError to refuse it
@@ -250,9 +286,18 @@ class PlumbedSlave(Fmi2Slave):
 
     def _update_flags(self) -> None:
         """What the native layer may do without Python (see :mod:`fmi_plumbing.store`)."""
-        flags = self._store.flags
+        store = self._store
+        flags = store.flags
         flags[FAST_GET] = 1 if self._ready else 0
         flags[FAST_SET] = 1 if (self._ready and self._phase == "initialized" and not self._nonfinite) else 0
+        fast = (0, 0)
+        if flags[FAST_SET] and self._failure is None:
+            try:
+                fast = self.native_step()
+            except Exception:  # noqa: BLE001 - no native step then
+                fast = (0, 0)
+        store.fast_step[0], store.fast_step[1] = fast
+        flags[FAST_STEP] = 1 if fast[0] else 0
 
     # --- registration ------------------------------------------------------------------
     def _register(self, v: Var) -> None:
@@ -550,11 +595,33 @@ class PlumbedSlave(Fmi2Slave):
         except StepFailed as exc:
             self._refused = True
             self._failure = str(exc)
+            self._update_flags()
             self._error(f"doStep from t = {current_time!r} s failed: {exc}")
             return DISCARD
         except Exception:  # noqa: BLE001
             self._refused = True
             self._failure = "unexpected error in doStep (see the log)"
+            self._update_flags()
+            return self._crash("fmi2DoStep")
+
+    def fmi2_finish_step(self, current_time, step_size, status, done, length) -> int:
+        """A doStep the native layer's C step (:meth:`native_step`) stopped early: finish
+        it in Python (grow the history, or fail)."""
+        try:
+            self.finish_model_step(int(status), int(done), float(length))
+            self._time = current_time + step_size
+            self._refused = False
+            return OK
+        except StepFailed as exc:
+            self._refused = True
+            self._failure = str(exc)
+            self._update_flags()
+            self._error(f"doStep from t = {current_time!r} s failed: {exc}")
+            return DISCARD
+        except Exception:  # noqa: BLE001
+            self._refused = True
+            self._failure = "unexpected error in doStep (see the log)"
+            self._update_flags()
             return self._crash("fmi2DoStep")
 
     def _refuse_step(self, current_time, step_size) -> int:

@@ -18,7 +18,15 @@ Layout (``fmu_src/native/fmi2_bridge.c`` checks each array's item size):
 * ``flags`` (``i``): ``flags[FAST_SET]`` = 1 while the layer may write finite Real
   inputs straight into ``inputs`` (initialized, no input non-finite);
   ``flags[FAST_GET]`` = 1 while ``outputs`` (and ``inputs``) are current, so the layer
-  may answer gets from them;
+  may answer gets from them; ``flags[FAST_STEP]`` = 1 while the layer may step by
+  calling ``fast_step`` itself; ``flags[REFUSED]`` = 1 after a refused or failed step
+  (fmi2Terminated), 0 after a step done;
+* ``clock`` (``d``): ``[the FMU's time, the start time]``;
+* ``fast_step`` (``q``): ``[address, context]`` of a C function ``int64 step(int64
+  *context, double t_end, double dt, double start_time, double *inputs, double *result)``
+  that does a doStep of ``dt`` ending at ``t_end`` without Python (0: done; 1: stopped
+  early, ``result`` for the slave's ``fmi2_finish_step``; 2: refused, take the Python
+  path), or ``[0, 0]``; ``step_result`` (``d``, 3): its result;
 * ``input_slot``, ``real_output_slot``, ``boolean_output_slot`` (``i``): for each
   valueReference, the slot of that Real input / Real output / Boolean output, or -1.
 """
@@ -26,12 +34,14 @@ from __future__ import annotations
 
 from array import array
 
-__all__ = ["Store", "FAST_SET", "FAST_GET"]
+__all__ = ["Store", "FAST_SET", "FAST_GET", "FAST_STEP", "REFUSED"]
 
 #: indices in :attr:`Store.flags`
 FAST_SET = 0
 FAST_GET = 1
-N_FLAGS = 2
+FAST_STEP = 2
+REFUSED = 3
+N_FLAGS = 4
 
 
 class Store:
@@ -46,7 +56,7 @@ class Store:
     """
 
     __slots__ = ("inputs", "input_set", "outputs", "flags", "input_slot", "real_output_slot",
-                 "boolean_output_slot")
+                 "boolean_output_slot", "clock", "fast_step", "step_result")
 
     def __init__(self, n_vr: int, inputs, outputs):
         inputs, outputs = list(inputs), list(outputs)
@@ -57,6 +67,9 @@ class Store:
         self.input_slot = array("i", [-1] * n_vr)
         self.real_output_slot = array("i", [-1] * n_vr)
         self.boolean_output_slot = array("i", [-1] * n_vr)
+        self.clock = array("d", [0.0, 0.0])
+        self.fast_step = array("q", [0, 0])
+        self.step_result = array("d", [0.0, 0.0, 0.0])
         for k, (vr, kind) in enumerate(inputs):
             if kind == "real":
                 self.input_slot[vr] = k

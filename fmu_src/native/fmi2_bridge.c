@@ -31,13 +31,19 @@
 #define STATE_MAGIC 0x44535354u    /* "DSST" */
 
 /* fmi_plumbing.store: flags indices and buffers, in this order */
-enum { FAST_SET = 0, FAST_GET = 1 };
-enum { B_INPUTS, B_INPUT_SET, B_OUTPUTS, B_FLAGS, B_INPUT_SLOT, B_REAL_OUT, B_BOOL_OUT, N_BUFFERS };
+enum { FAST_SET = 0, FAST_GET = 1, FAST_STEP = 2, REFUSED = 3, N_FLAGS = 4 };
+enum { B_INPUTS, B_INPUT_SET, B_OUTPUTS, B_FLAGS, B_INPUT_SLOT, B_REAL_OUT, B_BOOL_OUT, B_CLOCK, B_FAST_STEP,
+       B_STEP_RESULT, N_BUFFERS };
 static const char *const BUFFER_NAME[N_BUFFERS] = {"inputs", "input_set", "outputs", "flags",
-                                                   "input_slot", "real_output_slot", "boolean_output_slot"};
-static const char BUFFER_FORMAT[N_BUFFERS] = {'d', 'b', 'd', 'i', 'i', 'i', 'i'};
+                                                   "input_slot", "real_output_slot", "boolean_output_slot",
+                                                   "clock", "fast_step", "step_result"};
+static const char BUFFER_FORMAT[N_BUFFERS] = {'d', 'b', 'd', 'i', 'i', 'i', 'i', 'd', 'q', 'd'};
 static const Py_ssize_t BUFFER_ITEMSIZE[N_BUFFERS] = {8, 1, 8, sizeof(int), sizeof(int), sizeof(int),
-                                                      sizeof(int)};
+                                                      sizeof(int), 8, 8, 8};
+
+/* the slave's C step (fmi_plumbing.store: fast_step): 0 done, 1 stopped early, 2 refused */
+typedef long long (*FastStep)(long long *context, double t_end, double dt, double start_time, const double *inputs,
+                              double *result);
 
 /* FMI log categories of the modelDescription (pythonfmu's names) */
 static const char *const CATEGORY[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",
@@ -58,7 +64,8 @@ typedef struct {
     PyObject *m_set, *m_get, *m_do_step;
     Py_buffer buf[N_BUFFERS];
     int n_buf;
-    double *inputs, *outputs;
+    double *inputs, *outputs, *clock, *step_result;
+    long long *fast_step;
     signed char *input_set;
     int *flags, *input_slot, *real_out, *bool_out;
     Py_ssize_t n_vr, n_inputs, n_outputs;
@@ -223,10 +230,14 @@ static int bind_store(Instance *in, Binding *b, PyObject *store) {
     b->input_slot = b->buf[B_INPUT_SLOT].buf;
     b->real_out = b->buf[B_REAL_OUT].buf;
     b->bool_out = b->buf[B_BOOL_OUT].buf;
+    b->clock = b->buf[B_CLOCK].buf;
+    b->fast_step = b->buf[B_FAST_STEP].buf;
+    b->step_result = b->buf[B_STEP_RESULT].buf;
     b->n_inputs = b->buf[B_INPUTS].len / 8;
     b->n_outputs = b->buf[B_OUTPUTS].len / 8;
     b->n_vr = b->buf[B_INPUT_SLOT].len / (Py_ssize_t)sizeof(int);
-    if (b->buf[B_FLAGS].len < 2 * (Py_ssize_t)sizeof(int) || b->buf[B_REAL_OUT].len != b->buf[B_INPUT_SLOT].len ||
+    if (b->buf[B_FLAGS].len < N_FLAGS * (Py_ssize_t)sizeof(int) || b->buf[B_CLOCK].len < 16 ||
+        b->buf[B_FAST_STEP].len < 16 || b->buf[B_STEP_RESULT].len < 24 || b->buf[B_REAL_OUT].len != b->buf[B_INPUT_SLOT].len ||
         b->buf[B_BOOL_OUT].len != b->buf[B_INPUT_SLOT].len || b->buf[B_INPUT_SET].len != b->n_inputs) {
         emitf(in, fmi2Error, "the slave's store has inconsistent sizes");
         return -2;
@@ -480,9 +491,33 @@ static fmi2Status exit_initialization_mode(fmi2Component c) {
 }
 static fmi2Status terminate(fmi2Component c) { return call0(c, "fmi2_terminate", "fmi2Terminate"); }
 
+/* A step the slave's C function stopped early: Python finishes it (GIL taken here). */
+static fmi2Status finish_step(Instance *in, double t, double h) {
+    PyGILState_STATE g = enter();
+    double *r = in->b.step_result;
+    fmi2Status s = status_of(in, PyObject_CallMethod(in->b.slave, "fmi2_finish_step", "ddddd", t, h, r[0], r[1], r[2]),
+                             "fmi2DoStep");
+    PyGILState_Release(g);
+    return s;
+}
+
 static fmi2Status do_step(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior) {
     Instance *in = get(c);
     if (in == NULL) return fmi2Error;
+    Binding *b = &in->b;
+    if (b->flags[FAST_STEP] && b->fast_step[0]) { /* the slave's C step: no Python while it goes well */
+        double now = b->clock[0], tolerance = 1e-9 * (fabs(now) > 1.0 ? fabs(now) : 1.0);
+        if (h > 0.0 && h < INFINITY && fabs(t - now) <= tolerance) {
+            long long rc = ((FastStep)(intptr_t)b->fast_step[0])((long long *)(intptr_t)b->fast_step[1], t + h, h,
+                                                                  b->clock[1], b->inputs, b->step_result);
+            if (rc == 0) {
+                b->clock[0] = t + h; /* the master's next communication point */
+                b->flags[REFUSED] = 0;
+                return fmi2OK;
+            }
+            if (rc == 1) return finish_step(in, t, h);
+        } /* refused (rc 2, the step size or time): the Python path says why */
+    }
     PyGILState_STATE g = enter();
     PyObject *args[3] = {PyFloat_FromDouble(t), PyFloat_FromDouble(h), no_set_prior ? Py_True : Py_False};
     fmi2Status s;
