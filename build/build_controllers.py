@@ -107,6 +107,8 @@ def build_one(law: str, dest_dir: Path, src: Path = SRC) -> Path:
 def build(laws=None, dest_dir: Path = DEST, quiet: bool = False) -> list[Path]:
     """Build the FMUs of ``laws`` (default: all) into ``dest_dir``."""
     out = []
+    if native.compile_native(lambda *a: None) is None and not quiet:
+        native.compile_native()          # says, in one line, why pythonfmu's library stays
     for law in laws or ALL_FMUS:
         if law not in ALL_FMUS:
             raise SystemExit(f"unknown law {law!r}; known: {', '.join(ALL_FMUS)}")
