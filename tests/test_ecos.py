@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -33,9 +34,23 @@ def test_ecos_cli_is_set_up(tmp_path):
     exe = ecos_executable()
     assert os.access(exe, os.X_OK)
     assert libtbb_path().name == "libtbb.so.12"
-    env = ecos_environment()
+    env = ecos_environment(base={"PATH": "/usr/bin"})
     assert str(libtbb_path().parent) in env["LD_LIBRARY_PATH"].split(os.pathsep)
-    assert "libpython" in env["LD_PRELOAD"]
+    assert "LD_PRELOAD" not in env and env["PATH"] == "/usr/bin"   # the project's FMUs: nothing more
+    env = ecos_environment(base={"PATH": "/usr/bin"}, preload_python=True)   # pythonfmu's own library
+    assert "libpython" in env["LD_PRELOAD"] and env["PATH"].split(os.pathsep)[0] == os.path.dirname(sys.executable)
+
+
+def test_ecos_cli_preloads_python_only_for_pythonfmu_own_library(lags, tmp_path):  # noqa: F811
+    from rigsim.ecos import _needs_python_preload
+
+    assert _needs_python_preload([lags["speed"]])       # the test lags: pythonfmu 0.7's library
+    own = tmp_path / "own.fmu"                          # an FMU with the project's native layer
+    import zipfile
+    with zipfile.ZipFile(own, "w") as zf:
+        zf.writestr("resources/slavemodule.txt", "m")
+        zf.writestr("resources/python_runtime.txt", "x")
+    assert not _needs_python_preload([own])
 
 
 def test_ecos_cli_loop_equals_master_jacobi(loop_ssp, tmp_path):
@@ -149,3 +164,111 @@ out["bit_speed"] = r["drillstring.bit_speed"]
 """, tmp_path)
     np.testing.assert_allclose(cli["drillstring.bit_speed"], master["bit_speed"], rtol=0,
                                atol=CSV_RESOLUTION)
+
+
+# --- temporary files: an Ecos run leaves nothing behind -------------------------------------
+# Ecos extracts an SSP into <temp>/ecos_ssp_<uuid> and never removes it; the runner gives the
+# engine a temp folder of its own (TMPDIR) inside the run's folder and removes that.
+
+def _run_with_tmpdir(code: str, tmpdir, timeout=600):
+    """Run ``code`` in a fresh interpreter whose temp folder (TMPDIR) is ``tmpdir``."""
+    import subprocess
+    import sys
+
+    from rigsim_fmus import clean_env
+
+    return subprocess.run([sys.executable, "-c", code], cwd=tmpdir, env=clean_env(TMPDIR=str(tmpdir)),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_the_ecos_engine_itself_leaves_its_ssp_folder_behind(loop_ssp, tmp_path):
+    """What the runner guards against (and what the tests below count): ``ecos simulate``
+    on its own leaves ``ecos_ssp_<uuid>`` in TMPDIR after a successful run."""
+    import subprocess
+
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    env = ecos_environment(preload_python=True)
+    env["TMPDIR"] = str(tmpdir)
+    proc = subprocess.run([str(ecos_executable()), "simulate", "--path", str(loop_ssp), "--stopTime", "0.2",
+                           "--stepSize", "0.01", "--noCsv", "--noParallel"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert [p.name.startswith("ecos_ssp_") for p in tmpdir.iterdir()] == [True]
+
+
+@pytest.mark.parametrize("mode", ["cli", "python"])
+def test_an_ecos_run_leaves_nothing_in_the_temp_folder(mode, loop_ssp, tmp_path):
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    proc = _run_with_tmpdir(f"""
+import tempfile, rigsim
+assert tempfile.gettempdir() == {str(tmpdir)!r}
+r = rigsim.run_ssp({str(loop_ssp)!r}, 1.0, 0.01, engine="ecos", mode={mode!r}, parameters={{"a.k": 0.3}})
+assert r.engine == "ecos-{mode}" and len(r.time) == 101
+print("ran")
+""", tmpdir)
+    assert proc.returncode == 0 and "ran" in proc.stdout, proc.stdout + proc.stderr
+    assert sorted(p.name for p in tmpdir.iterdir()) == []
+
+
+def test_a_failed_ecos_run_leaves_nothing_in_the_temp_folder(lags, tmp_path):  # noqa: F811
+    """A step the FMU refuses (CLI: CoSimulationError from its log), a parameter refused
+    by the preflight check, and a run that overruns its timeout (ecospy, killed)."""
+    path = _loop(lags, tmp_path / "div.ssp", a={"k": 30.0, "y_limit": 1e3}, b={"k": -30.0, "y_limit": 1e3})
+    loop = _loop(lags, tmp_path / "loop.ssp")
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    proc = _run_with_tmpdir(f"""
+import os, subprocess, rigsim
+from rigsim.ecos import run_ecos
+try:
+    rigsim.run_ssp({str(path)!r}, 5.0, 0.5, engine="ecos")
+except rigsim.CoSimulationError as exc:
+    print("refused step:", exc.component)
+try:
+    rigsim.run_ssp({str(loop)!r}, 1.0, 0.01, engine="ecos", parameters={{"a.tau": -1.0}})
+except rigsim.SystemStructureError:
+    print("refused parameter")
+try:   # 1e6 steps: about 15 s of ecospy; it has extracted the SSP long before 3 s
+    run_ecos({str(loop)!r}, 10000.0, 0.01, mode="python", preflight=False, timeout=3.0)
+except subprocess.TimeoutExpired:
+    print("timed out")
+""", tmpdir)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.split("\n")[:3] == ["refused step: b", "refused parameter", "timed out"], proc.stdout
+    assert sorted(p.name for p in tmpdir.iterdir()) == []
+
+
+def test_an_interrupted_ecos_run_leaves_nothing_in_the_temp_folder(loop_ssp, tmp_path):
+    """Ctrl-C (SIGINT to the Python process) while ``ecos simulate`` runs: the engine is
+    killed, waited for, and the run's folder removed before KeyboardInterrupt goes on."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from rigsim_fmus import clean_env
+
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    code = f"""
+import rigsim
+rigsim.run_ssp({str(loop_ssp)!r}, 1000.0, 0.01, engine="ecos")   # 1e5 steps: about 25 s
+"""
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path, env=clean_env(TMPDIR=str(tmpdir)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmpdir.glob("rigsim_ecos_*/tmp/ecos_ssp_*")):   # the engine is running
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err, out + err
+    assert sorted(p.name for p in tmpdir.iterdir()) == []

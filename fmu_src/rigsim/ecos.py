@@ -38,7 +38,18 @@ Ecos facts this relies on (ecospy 0.7.2, its ``ssp.cpp``, ``simulate.hpp``,
   every step; columns ``instance::variable[REAL|INT|BOOL|STR]``;
 - the run continues while ``time + step <= stopTime`` with an accumulated time (so the
   runner asks for ``t_end + step/2``); fewer than 10 steps crash the CLI (its progress
-  report divides by ``steps / 10``): the runner refuses those.
+  report divides by ``steps / 10``): the runner refuses those;
+- Ecos extracts an SSP into ``ecos_ssp_<uuid>`` and each FMU into ``ecos_<model>_<uuid>``
+  under ``std::filesystem::temp_directory_path()`` (``ecos/util/temp_dir.hpp``; libstdc++
+  takes ``$TMPDIR``, ``$TMP``, ``$TEMP``, ``$TEMPDIR``, then ``/tmp``) and never removes
+  the SSP's folder (the CLI and ecospy alike: about 4 MB a rig run).
+
+Temporary files: each run gets one folder of its own (``rigsim_ecos_*`` in the caller's
+temp folder) holding the SSP copy with the caller's values, the CLI's CSV and log
+(without ``out_dir``), and the engine's temp folder (``TMPDIR`` of the Ecos process, of
+the ecospy subprocess and of the preflight check). The folder is removed when the run
+ends, also when it fails or is interrupted (KeyboardInterrupt, a timeout): the engine's
+process group is killed and waited for first.
 """
 from __future__ import annotations
 
@@ -47,6 +58,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import stat
 import subprocess
 import sys
@@ -255,13 +267,55 @@ _PY_RUNNER = textwrap.dedent("""
 """)
 
 
-def _preflight(ssp, set_name, timeout, shown) -> None:
+def _run_child(cmd, cwd, env, timeout=None) -> subprocess.CompletedProcess:
+    """``subprocess.run(cmd, capture_output=True, text=True)`` in a process group of its
+    own that is gone when this returns or raises: on any exception (KeyboardInterrupt,
+    the timeout) the whole group is killed and the child waited for, so nothing writes
+    into the run's temporary folder while it is removed. (``subprocess.run`` does not
+    wait after a KeyboardInterrupt, and kills only the child.)"""
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except BaseException:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.communicate()       # reap it, close the pipes
+        raise
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def _engine_environment(base: dict, engine_tmp: Path) -> dict:
+    """``base`` with ``engine_tmp`` as the temp folder of every tool that asks
+    (``std::filesystem::temp_directory_path``, Python's ``tempfile``, ...)."""
+    env = dict(base)
+    env["TMPDIR"] = str(engine_tmp)
+    return env
+
+
+def _needs_python_preload(fmus) -> bool:
+    """Whether an FMU runs on pythonfmu's own library (``resources/slavemodule.txt``
+    without the project's ``resources/python_runtime.txt``), which takes Python from the
+    host process: libpython preloaded into the CLI (``ecos_environment(preload_python=True)``)."""
+    for fmu in fmus:
+        try:
+            with zipfile.ZipFile(fmu) as zf:
+                names = set(zf.namelist())
+        except (OSError, zipfile.BadZipFile):
+            continue
+        if "resources/slavemodule.txt" in names and "resources/python_runtime.txt" not in names:
+            return True
+    return False
+
+
+def _preflight(ssp, set_name, timeout, shown, cwd, engine_tmp) -> None:
     cmd = [sys.executable, "-m", "rigsim", "check", "--json", str(ssp)]
     if set_name:
         cmd += ["--parameter-set", set_name]
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.run(cmd, cwd=tempfile.gettempdir(), capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    env = _engine_environment({k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, engine_tmp)
+    proc = _run_child(cmd, cwd=cwd, env=env, timeout=timeout)
     if proc.returncode == 2:
         marked = [ln for ln in proc.stdout.splitlines() if ln.startswith("RIGSIM-PROBLEMS ")]
         problems = json.loads(marked[-1].split(" ", 1)[1]) if marked else [proc.stderr.strip()]
@@ -315,6 +369,8 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
     if mode not in ("cli", "python"):
         raise ValueError(f"mode {mode!r}: choose 'cli' or 'python'")
     tmp = tempfile.mkdtemp(prefix="rigsim_ecos_")
+    engine_tmp = Path(tmp) / "tmp"       # TMPDIR of the engine: its ecos_ssp_<uuid> folders
+    engine_tmp.mkdir()
     system = None
     try:
         if path.suffix == ".ssp":
@@ -324,7 +380,8 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
             validate(system, values)
             run_path = _with_overrides(system, values, parameters, tmp)
             if preflight:
-                _preflight(run_path, set_name, timeout, path)
+                _preflight(run_path, set_name, timeout, path, tmp, engine_tmp)
+            fmus = [c.fmu_path for c in system.components if c.fmu_path is not None]
             units = {f"{c.name}.{v.name}": v.unit or "" for c in system.components
                      for v in c.variables.values()}
             recorded = [(c.name, v) for c in system.components for v in c.variables.values()
@@ -335,7 +392,7 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
                 raise ValueError("parameters for a single FMU in Ecos: wrap it in an SSP")
             from fmpy import read_model_description
             from .structure import _variables
-            set_name, run_path = None, path
+            set_name, run_path, fmus = None, path, [path]
             variables = _variables(read_model_description(str(path), validate=False))
             units = {f"instance.{n}": v.unit or "" for n, v in variables.items()}
             recorded = [("instance", v) for v in variables.values() if v.causality == "output"]
@@ -353,8 +410,8 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
                 cmd.append("--noParallel")
             if set_name:
                 cmd += ["--parameterSet", set_name]
-            proc = subprocess.run(cmd, cwd=out, env=ecos_environment(), capture_output=True,
-                                  text=True, timeout=timeout)
+            env = ecos_environment(preload_python=_needs_python_preload(fmus))
+            proc = _run_child(cmd, cwd=out, env=_engine_environment(env, engine_tmp), timeout=timeout)
             wall = _time.perf_counter() - start
             log = proc.stdout + proc.stderr
             (out / "ecos.log").write_text(log)
@@ -383,8 +440,8 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
                        names=[f"{c}::{v.name}" for c, v in rec],
                        kinds=[kinds[v.type] for _, v in rec], t_start=float(t_start),
                        parameter_set=set_name, n_steps=n_steps, out=str(Path(tmp) / "out.npy"))
-            proc = subprocess.run([sys.executable, "-c", _PY_RUNNER, json.dumps(cfg)],
-                                  cwd=tmp, capture_output=True, text=True, timeout=timeout)
+            proc = _run_child([sys.executable, "-c", _PY_RUNNER, json.dumps(cfg)], cwd=tmp,
+                              env=_engine_environment(os.environ, engine_tmp), timeout=timeout)
             wall = _time.perf_counter() - start
             if proc.returncode != 0:
                 raise EcosError("ecospy run failed:\n" + "\n".join(
@@ -407,3 +464,7 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
         if system is not None:
             system.close()
         shutil.rmtree(tmp, ignore_errors=True)
+        if os.path.exists(tmp):
+            import warnings
+            warnings.warn(f"rigsim could not remove the Ecos run's temporary folder {tmp}",
+                          RuntimeWarning, stacklevel=2)
