@@ -3,6 +3,7 @@ numbers the rig-control issues ask for (severity, WOB, advisor)."""
 import csv
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -102,3 +103,124 @@ def test_startup_and_connection_scenarios_run_through_the_rig(scenario, t_end, t
     off = [float(r["off_bottom"]) for r in rows]
     assert max(off) == 1.0 and off[-1] == 0.0        # it was off bottom, and it drills at the end
     assert abs(s["mean_wob"] / 44e3 - 1.0) < 0.05 and s["severity"] < 0.2
+
+
+# --- bad input: every option and the case file checked before anything runs ----------------
+
+def _refused(tmp_path, *args):
+    """Run the runner with bad input: exit status 2, one line per problem on stderr, no
+    traceback, nothing written (``--out`` is not even made)."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(RUN_RIG), *args, "--out", str(out)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout and proc.stdout == "", proc.stdout + proc.stderr
+    assert not out.exists()
+    lines = proc.stderr.splitlines()
+    assert lines and all(ln.startswith("run_rig.py: error: ") for ln in lines), proc.stderr
+    return [ln[len("run_rig.py: error: "):] for ln in lines]
+
+
+def test_a_negative_speed_is_refused_in_one_line(tmp_path):
+    assert _refused(tmp_path, "--omega", "-5") == [
+        "--omega = -5.0 rad/s: allowed is a finite number in (0, 1000] rad/s"]
+
+
+def test_a_missing_case_file_is_refused_in_one_line(tmp_path):
+    assert _refused(tmp_path, "--params", "/nonexistent.toml") == ["--params /nonexistent.toml: no such file"]
+
+
+def test_a_wob_beyond_the_strings_weight_is_refused_in_wob_terms(tmp_path):
+    [msg] = _refused(tmp_path, "--wob", "1e9")
+    # the string's weight less the mud drag; the limit itself: test_the_wob_limit_is_a_zero_hook_load
+    assert re.fullmatch(r"--wob = 1e\+09 N: more than the string can put on the bit: its weight M g = 576241 N "
+                        r"less the mud drag allows at most 5\d{5} N at 20 rad/s \(the hook load would be "
+                        r"-999586438 N; the drill line only pulls\)", msg), msg
+
+
+def test_a_wob_from_the_case_file_beyond_the_weight_names_the_file(tmp_path):
+    case = tmp_path / "big.toml"
+    case.write_text("[operating]\nwob = 1e9\n")
+    [msg] = _refused(tmp_path, "--params", str(case))
+    assert msg.startswith(f"operating.wob of --params {case} = 1e+09 N: more than the string can put on the bit")
+
+
+def test_a_malformed_case_file_is_refused_in_one_line(tmp_path):
+    case = tmp_path / "bad.toml"
+    case.write_text("[operating\nwob = 1\n")
+    [msg] = _refused(tmp_path, "--params", str(case))
+    assert msg.startswith(f"--params {case}: not valid TOML (") and "line 1" in msg, msg
+
+
+def test_bad_values_in_the_case_file_one_line_each(tmp_path):
+    case = tmp_path / "vals.toml"
+    case.write_text("[operating]\nomega = -1.0\n[mud]\nk_ff = 3.0\n")
+    assert sorted(_refused(tmp_path, "--params", str(case))) == sorted([
+        f"--params {case}: mud.k_ff: unknown parameter (did you mean 'mud.k_f'?)",
+        f"--params {case}: operating.omega = -1.0 rad/s: allowed is a finite number in (0, 1000] rad/s"])
+
+
+def test_an_unknown_controller_and_scenario_are_both_reported(tmp_path):
+    assert _refused(tmp_path, "--controller", "stiff", "--scenario", "trip") == [
+        "--controller = 'stiff': allowed is one of pi, soft_speed, z_torque",
+        f"--scenario = 'trip': allowed is one of {', '.join(__import__('rigsim.rig').rig.SCENARIOS)}"]
+
+
+def test_negative_or_non_multiple_times_are_refused(tmp_path):
+    assert _refused(tmp_path, "--t-end", "-60", "--step", "0") == [
+        "--t-end = -60.0 s: allowed is a finite number > 0 s", "--step = 0.0 s: allowed is a finite number > 0 s"]
+    assert _refused(tmp_path, "--t-end", "1.005", "--step", "0.01") == [
+        "--t-end = 1.005 s: allowed is a whole number of communication steps (--step = 0.01 s), e.g. 1 s or 1.01 s"]
+    assert _refused(tmp_path, "--t-end", "ten") == ["--t-end = 'ten': not a number (a value in s)"]
+
+
+def test_independent_problems_are_reported_together(tmp_path):
+    """Options, engine and case file at once; a WOB under the friction-only load (the
+    schema's relation, named by its option)."""
+    assert _refused(tmp_path, "--omega", "fast", "--wob", "1e3", "--engine", "ecos", "--coupling", "gauss_seidel",
+                    "--t-end", "0.05", "--advisor", "on", "--scenario", "startup") == [
+        "--omega = 'fast': not a number (a value in rad/s)",
+        "--t-end = 0.05 s: 5 steps of 0.01 s; the Ecos engine needs at least 10 (--t-end >= 0.1 s)",
+        "--coupling = 'gauss_seidel': the Ecos engine steps Jacobi only (allowed: jacobi)",
+        "--advisor = 'on': allowed with --scenario drill only (got 'startup': the other scenarios also stop "
+        "and pick up)",
+        "--wob = 1000.0 N: must exceed the friction-only load sigma*a*l = 7776 N (no cutting below it, Eq. 18)"]
+
+
+def test_a_point_faster_than_the_block_can_follow_is_refused_in_wob_terms(tmp_path):
+    [msg] = _refused(tmp_path, "--omega", "1000", "--wob", "5e5")
+    assert re.fullmatch(r"--wob = 500000 N at 1000 rad/s: the steady rate of penetration 20\.1 m/s exceeds the "
+                        r"drill string's block speed limit 10 m/s; at this speed allowed is at most \d+ N", msg), msg
+
+
+def _runner_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_rig_under_test", RUN_RIG)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("omega", [20.0, 60.0])
+def test_the_wob_limit_is_a_zero_hook_load(omega, tmp_path):
+    """The bound the message gives: the steady hook load H0 = M g - W0 - drag is 0 there;
+    just below it is accepted, just above refused."""
+    from drillstring import DrillStringParams
+    from drillstring.model import modal_basis, steady_state
+
+    run_rig = _runner_module()
+    p = DrillStringParams(**{"operating.omega": omega})
+    limit = run_rig.max_wob(p, omega)
+    basis = modal_basis(p)
+    weight = basis.mass * p.material.gravity
+    at = steady_state(p.replace(**{"operating.wob": limit}), basis)
+    assert abs(at.hook_load) < 1e-2 and 0.9 * weight < limit < weight     # N
+    assert at.mud_force > 0 and limit == pytest.approx(weight - at.mud_force, abs=1e-2)
+    ok = run_rig.build_parser().parse_args(["--omega", str(omega), "--wob", repr(0.999 * limit),
+                                            "--out", str(tmp_path)])
+    run_rig.check_inputs(ok)
+    bad = run_rig.build_parser().parse_args(["--omega", str(omega), "--wob", repr(1.001 * limit),
+                                             "--out", str(tmp_path)])
+    with pytest.raises(run_rig.InputError, match=rf"at most {limit:.6g} N at {omega:g} rad/s"):
+        run_rig.check_inputs(bad)

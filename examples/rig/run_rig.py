@@ -18,6 +18,14 @@ writes
   the request, the advised point and the ROP lost against the request;
 * ``DIR/rig.png`` (and with the advisor ``DIR/setpoint_path.png``: the set-points' path
   on the stability chart).
+
+Every option and the case file (``--params``) are checked before anything is built or
+run (:func:`check_inputs`): each problem is one line on stderr, ``run_rig.py: error:
+<option> = <value> <unit>: <what is allowed>``, all of them at once, exit status 2. The
+set-points are checked against the schema and the steady state: a WOB the string's weight
+less the mud drag cannot put on the bit (the hook load would be negative: the drill line
+only pulls) or a point drilling faster than the drill string's block speed limit is
+refused with the largest WOB allowed at that speed.
 """
 from __future__ import annotations
 
@@ -44,38 +52,206 @@ COLUMNS = {  # result.csv column -> rig variable
 WINDOW = 20.0  # s: the summary's window at the end of the run
 
 
-def parse_args(argv=None):
+#: options checked here rather than by argparse (all problems at once, in one format):
+#: option -> (dest, allowed values); None for the default when not given
+CHOICES = {"--engine": ("engine", ("fmpy", "ecos")), "--coupling": ("coupling", ("jacobi", "gauss_seidel")),
+           "--advisor": ("advisor", ("on", "off")), "--start": ("start", ("rest", "steady"))}
+#: number options: option -> (dest, unit)
+NUMBERS = {"--omega": ("omega", "rad/s"), "--wob": ("wob", "N"), "--t-end": ("t_end", "s"), "--step": ("step", "s")}
+#: the ecos command line needs this many steps (rigsim.ecos.run_ecos)
+ECOS_CLI_MIN_STEPS = 10
+
+
+class InputError(Exception):
+    """Bad command-line input or case file: ``problems`` are one line each, reported as
+    ``run_rig.py: error: <problem>`` with exit status 2 (no traceback)."""
+
+    def __init__(self, problems):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+def build_parser() -> argparse.ArgumentParser:
     from rigsim.rig import CONTROLLERS, SCENARIOS
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--controller", choices=CONTROLLERS, default="soft_speed")
-    ap.add_argument("--scenario", choices=SCENARIOS, default="drill")
-    ap.add_argument("--omega", type=float, default=None, help="speed set-point, rad/s (default operating.omega)")
-    ap.add_argument("--wob", type=float, default=None, help="WOB set-point, N (default operating.wob)")
-    ap.add_argument("--t-end", type=float, default=60.0, help="end time, s")
-    ap.add_argument("--step", type=float, default=0.01, help="communication step, s")
-    ap.add_argument("--engine", choices=("fmpy", "ecos"), default="fmpy")
-    ap.add_argument("--coupling", choices=("jacobi", "gauss_seidel"), default="jacobi")
-    ap.add_argument("--advisor", choices=("on", "off"), default=None,
-                    help="the driller requests --omega/--wob at t = 0 while the string drills at the "
+    ap.add_argument("--controller", default="soft_speed", help=f"one of {', '.join(CONTROLLERS)}")
+    ap.add_argument("--scenario", default="drill", help=f"one of {', '.join(SCENARIOS)}")
+    ap.add_argument("--omega", default=None, help="speed set-point, rad/s (default operating.omega)")
+    ap.add_argument("--wob", default=None, help="WOB set-point, N (default operating.wob)")
+    ap.add_argument("--t-end", default="60.0", help="end time, s (a whole number of --step)")
+    ap.add_argument("--step", default="0.01", help="communication step, s")
+    ap.add_argument("--engine", default="fmpy", help="fmpy or ecos")
+    ap.add_argument("--coupling", default="jacobi", help="jacobi or gauss_seidel")
+    ap.add_argument("--advisor", default=None,
+                    help="on or off: the driller requests --omega/--wob at t = 0 while the string drills at the "
                          "schema's operating point; on: a stability advisor steers the request")
-    ap.add_argument("--start", choices=("rest", "steady"), default=None,
-                    help="drill scenario: the bit at rest at t = 0 (default) or steady drilling (the "
-                         "default with --advisor: the driller asks for a new point while drilling)")
+    ap.add_argument("--start", default=None,
+                    help="rest or steady, drill scenario: the bit at rest at t = 0 (default) or steady drilling "
+                         "(the default with --advisor: the driller asks for a new point while drilling)")
     ap.add_argument("--params", type=Path, default=None, help="TOML of drill-string schema values")
     ap.add_argument("--out", type=Path, required=True)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def _number(option: str, text, unit: str, problems: list):
+    """``text`` as a float, or None with a problem naming the option, value and unit."""
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        problems.append(f"{option} = {text!r}: not a number (a value in {unit})")
+        return None
+    return value
+
+
+def _load_case(path: Path | None, problems: list):
+    """The case file (``--params``), read and checked by the stability CLI's loader: one
+    problem a line (a missing file, a malformed TOML, each bad or unknown parameter)."""
+    from drillstring import DrillStringParams, ParameterError
+    from drillstring_stability.cli import UsageError, _load_params
+
+    if path is None:
+        return DrillStringParams()
+    try:
+        return _load_params(str(path), None)
+    except UsageError as exc:
+        cause = exc.__context__          # the loader raises "from None": the schema's error
+        if isinstance(cause, ParameterError):
+            problems.extend(f"--params {path}: {p.removeprefix(f'{path}: ')}" for p in cause.problems)
+        else:
+            problems.append(str(exc))
+        return None
+
+
+def _wob_limit(params, omega: float, basis, ok) -> float:
+    """The largest WOB at the speed ``omega`` whose steady state has ``ok(steady) >= 0``,
+    ``ok`` falling with the WOB (the hook load falls, the rate of penetration rises)."""
+    from scipy.optimize import brentq
+
+    from drillstring.model import steady_states
+
+    weight = basis.mass * params.material.gravity
+    low = params.rock.contact_stress * params.bit.radius * params.bit.wear_flat_length * (1 + 1e-9)
+
+    def margin(w):
+        return ok(steady_states(params, [omega], [w], basis).point(0))
+
+    if not margin(low) > 0.0:
+        return low
+    return float(brentq(margin, low, 2.0 * weight, xtol=1e-3, rtol=1e-12))
+
+
+def max_wob(params, omega: float, basis=None) -> float:
+    """The largest weight on bit the string can put on the bit at the speed ``omega`` (N):
+    its weight M g less the steady mud drag at the rate of penetration that WOB gives
+    (the steady hook load H0 = M g - W0 - drag is then 0: the drill line only pulls)."""
+    from drillstring.model import modal_basis
+
+    basis = modal_basis(params) if basis is None else basis
+    return _wob_limit(params, omega, basis, lambda st: float(st.hook_load))
+
+
+def _operating_point_problems(params, omega, wob, given: dict, case) -> list:
+    """The set-points against the schema and the steady state.  ``params``: the case
+    (None: it did not load, reported already); ``omega``, ``wob``: the options' values
+    (None: not given or not a number); ``given``: option -> whether the user gave it
+    (else the case's ``operating`` value counts, and the message names ``case``)."""
+    from drillstring import DrillStringParams, ParameterError
+    from drillstring.model import modal_basis, steady_state
+    from drillstring.params import FIELDS
+    from drillstring.simulator import BLOCK_SPEED_LIMIT
+
+    names = {"operating.omega": "--omega" if given["--omega"] else f"operating.omega of --params {case}",
+             "operating.wob": "--wob" if given["--wob"] else f"operating.wob of --params {case}"}
     problems = []
-    if not (args.t_end > 0 and math.isfinite(args.t_end)):
-        problems.append(f"--t-end {args.t_end!r} s: must be a finite number > 0")
-    if not (args.step > 0 and math.isfinite(args.step)):
-        problems.append(f"--step {args.step!r} s: must be a finite number > 0")
-    if args.engine == "ecos" and args.coupling != "jacobi":
-        problems.append("--coupling gauss_seidel: the Ecos engine steps Jacobi only")
+    for path, value in (("operating.omega", omega), ("operating.wob", wob)):
+        if value is not None:
+            msg = FIELDS[path].value_problem(names[path], value)   # option, value, unit, range
+            if msg:
+                problems.append(msg)
+    if problems or params is None:
+        return problems
+    changes = {k: v for k, v in (("operating.omega", omega), ("operating.wob", wob)) if v is not None}
+    try:
+        point = params.replace(**changes)
+    except ParameterError as exc:   # the relations: a WOB at or below the friction-only load
+        return [names["operating.wob"] + p[len("operating.wob"):] if p.startswith("operating.wob ") else p
+                for p in exc.problems]
+    if any(given[o] and v is None for o, v in (("--omega", omega), ("--wob", wob))):
+        return []                   # a set-point that is not a number: reported already
+    omega, wob = point.operating.omega, point.operating.wob
+    basis = modal_basis(point)
+    steady = steady_state(point, basis)
+    if steady.hook_load < 0.0:
+        weight = basis.mass * point.material.gravity
+        return [f"{names['operating.wob']} = {wob:g} N: more than the string can put on the bit: its weight "
+                f"M g = {weight:.6g} N less the mud drag allows at most {max_wob(point, omega, basis):.6g} N "
+                f"at {omega:g} rad/s (the hook load would be {steady.hook_load:.0f} N; the drill line only pulls)"]
+    if steady.penetration_rate > BLOCK_SPEED_LIMIT:
+        limit = _wob_limit(point, omega, basis, lambda st: BLOCK_SPEED_LIMIT - float(st.penetration_rate))
+        return [f"{names['operating.wob']} = {wob:g} N at {omega:g} rad/s: the steady rate of penetration "
+                f"{steady.penetration_rate:.3g} m/s exceeds the drill string's block speed limit "
+                f"{BLOCK_SPEED_LIMIT:g} m/s; at this speed allowed is at most {limit:.6g} N"]
+    return []
+
+
+def check_inputs(args):
+    """Every option and the case file, before anything runs: ``(args, params)`` with the
+    numbers converted, or :class:`InputError` listing every problem (one line each)."""
+    from rigsim.rig import CONTROLLERS, SCENARIOS
+
+    problems = []
+    choices = {"--controller": ("controller", CONTROLLERS), "--scenario": ("scenario", SCENARIOS), **CHOICES}
+    for option, (dest, allowed) in choices.items():
+        value = getattr(args, dest)
+        if value is not None and value not in allowed:
+            problems.append(f"{option} = {value!r}: allowed is one of {', '.join(allowed)}")
+    given = {"--omega": args.omega is not None, "--wob": args.wob is not None}
+    for option, (dest, unit) in NUMBERS.items():
+        setattr(args, dest, _number(option, getattr(args, dest), unit, problems))
+    for option, dest in (("--t-end", "t_end"), ("--step", "step")):
+        value = getattr(args, dest)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            problems.append(f"{option} = {value!r} s: allowed is a finite number > 0 s")
+            setattr(args, dest, None)
+    if args.t_end is not None and args.step is not None:
+        n = int(round(args.t_end / args.step))
+        if n < 1 or abs(n * args.step - args.t_end) > 1e-9 * max(1.0, args.t_end):
+            near = sorted({max(1, math.floor(args.t_end / args.step)), max(1, math.ceil(args.t_end / args.step))})
+            problems.append(f"--t-end = {args.t_end!r} s: allowed is a whole number of communication steps "
+                            f"(--step = {args.step!r} s), e.g. " + " or ".join(f"{k * args.step:.12g} s" for k in near))
+        elif args.engine == "ecos" and n < ECOS_CLI_MIN_STEPS:
+            problems.append(f"--t-end = {args.t_end!r} s: {n} steps of {args.step!r} s; the Ecos engine needs "
+                            f"at least {ECOS_CLI_MIN_STEPS} (--t-end >= {ECOS_CLI_MIN_STEPS * args.step:.12g} s)")
+    if args.engine == "ecos" and args.coupling == "gauss_seidel":
+        problems.append("--coupling = 'gauss_seidel': the Ecos engine steps Jacobi only (allowed: jacobi)")
+    if args.advisor in ("on", "off") and args.scenario in SCENARIOS and args.scenario != "drill":
+        problems.append(f"--advisor = {args.advisor!r}: allowed with --scenario drill only (got {args.scenario!r}: "
+                        "the other scenarios also stop and pick up)")
+    out = Path(args.out)
+    existing = next((p for p in (out, *out.absolute().parents) if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        problems.append(f"--out = {str(out)!r}: {existing} is a file; allowed is a directory (made if missing)")
+    params = _load_case(args.params, problems)
+    problems.extend(_operating_point_problems(params, args.omega, args.wob, given, args.params))
     if problems:
-        ap.error("; ".join(problems))
+        raise InputError(problems)
     if args.start is None:
         args.start = "steady" if args.advisor is not None else "rest"
+    return args, params
+
+
+def parse_args(argv=None):
+    """The checked options (numbers as floats); on bad input one line per problem on
+    stderr and exit status 2."""
+    ap = build_parser()
+    args = ap.parse_args(argv)          # argparse: unknown options, a missing --out (exit 2)
+    try:
+        args, _ = check_inputs(args)
+    except InputError as exc:
+        ap.exit(2, "".join(f"{ap.prog}: error: {p}\n" for p in exc.problems))
     return args
 
 
