@@ -262,7 +262,9 @@ def _ecos_cli(ssp: Path, cwd: Path, *args) -> dict:
     from rigsim.ecos import ecos_executable
     cmd = [str(ecos_executable()), "simulate", "--path", str(ssp), "--stopTime", "10.005",
            "--stepSize", "0.01", "--noParallel", *args]
-    proc = subprocess.run(cmd, cwd=cwd, env=ecos_cli_env(), capture_output=True, text=True, timeout=900)
+    # TMPDIR: Ecos leaves its ecos_ssp_<uuid> extraction behind (docs/rigsim.md); here in the test folder
+    proc = subprocess.run(cmd, cwd=cwd, env=ecos_cli_env(TMPDIR=str(cwd)), capture_output=True, text=True,
+                          timeout=900)
     assert proc.returncode == 0, f"ecos exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     with open(cwd / (ssp.stem + ".csv"), newline="") as f:
         rows = list(csv.reader(f, skipinitialspace=True))
