@@ -83,6 +83,9 @@ def string_params(args):
     from drillstring import DrillStringParams
 
     base = DrillStringParams.from_toml(args.params) if args.params else DrillStringParams()
+    if base.well is not None:   # the rig's string FMU is the paper's string (issue 13 point 5)
+        from drillstring.model import refuse_well_case
+        refuse_well_case(base)
     changes = {}
     if args.start == "steady":
         changes["simulation.bit_speed_perturbation"] = 0.0

@@ -23,9 +23,9 @@ import numpy as np
 
 from .laws import friction_coefficient, hb_slope_array, hb_stress_array
 from .modes import BarModes, axial_modes, torsional_modes
-from .params import DrillStringParams
+from .params import DrillStringParams, ParameterError
 
-__all__ = ["ModalBasis", "SteadyState", "TorsionalBlock", "torsional_block", "BitRockConstants", "bit_rock_constants", "modal_basis",
+__all__ = ["WellCaseNotSupported", "refuse_well_case", "ModalBasis", "SteadyState", "TorsionalBlock", "torsional_block", "BitRockConstants", "bit_rock_constants", "modal_basis",
            "steady_state", "steady_states"]
 
 @dataclass(frozen=True)
@@ -123,8 +123,32 @@ def _basis_key(params: DrillStringParams) -> tuple:
     return tuple((k, v) for k, v in params.to_dict().items() if k.startswith(keep))
 
 
+class WellCaseNotSupported(ParameterError):
+    """The dynamic model got a real-well case (``[well]``, ``[string]``) it cannot take yet."""
+
+    def __init__(self, message: str):
+        self.problems = [message]
+        ValueError.__init__(self, message)
+
+
+def refuse_well_case(params: DrillStringParams) -> None:
+    """Raise :class:`WellCaseNotSupported` when ``params`` hold a well case: the modal model
+    (modes, steady state, linearisation, simulation, charts) is the paper's vertical
+    two-section string; a case's string along its survey is issue 13 points 3-5."""
+    if params.well is not None:
+        names = ", ".join(f"{c.name!r} {c.length:g} m" for c in params.components)
+        raise WellCaseNotSupported(
+            f"well: the dynamic model (modes, chart, severity, simulation, FMU) does not take a well case "
+            f"yet: it is the paper's vertical two-section string (geometry.*), not this case's string "
+            f"({names}) along its survey; the case's statics run with `python -m drillstring_stability "
+            f"torque-drag --params CASE.toml`; remove [well] and [string] for the paper's string")
+
+
 def modal_basis(params: DrillStringParams) -> ModalBasis:
-    """The :class:`ModalBasis` of ``params`` (cached on the parameters it depends on)."""
+    """The :class:`ModalBasis` of ``params`` (cached on the parameters it depends on).
+
+    Raises :class:`WellCaseNotSupported` for a real-well case (not modelled yet)."""
+    refuse_well_case(params)
     return _modal_basis_cached(_basis_key(params))
 
 
@@ -304,6 +328,7 @@ def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | Non
     ``omega`` (rad/s) and ``wob`` (N) are (k,) arrays; the other parameters are those of
     ``params``.  Operating points without cutting (wob <= sigma a l) give NaN fields.
     """
+    refuse_well_case(params)
     basis = basis or modal_basis(params)
     omega = np.asarray(omega, dtype=float).reshape(-1)
     wob = np.asarray(wob, dtype=float).reshape(-1)

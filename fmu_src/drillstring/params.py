@@ -24,7 +24,7 @@ from typing import Any, Iterator, Mapping
 
 from value_ranges import ValueRange   # the check and its message, shared with rig_control
 
-__all__ = ["Field", "Group", "SCHEMA", "FIELDS", "DrillStringParams", "ParameterError"]
+__all__ = ["Field", "Group", "SCHEMA", "FIELDS", "DrillStringParams", "ParameterError", "CASE_TABLES"]
 
 
 class ParameterError(ValueError):
@@ -266,6 +266,14 @@ SCHEMA: tuple[Group, ...] = (
 FIELDS: dict[str, Field] = {f.path: f for g in SCHEMA for f in g.fields}
 GROUPS: dict[str, Group] = {g.name: g for g in SCHEMA}
 
+# the tables of a real-well case, declared in drillstring.well (WELL_SCHEMA): not SCHEMA
+# groups, since every SCHEMA field is a scalar FMI parameter and these hold lists
+CASE_TABLES = ("well", "string")
+
+from . import well as _well  # noqa: E402  (its declarations use Field and _group above)
+
+_well._init()
+
 
 def _coerce(field: Field, value: Any) -> Any:
     if field.kind is int and isinstance(value, float) and value.is_integer():
@@ -323,20 +331,39 @@ class DrillStringParams:
         flat.update(changes)
         problems: list[str] = []
         merged = {path: f.default for path, f in FIELDS.items()}
-        for key, value in _flatten(flat).items():
+        case: dict[str, dict[str, Any]] = {}
+        for key, value in _flatten({k: _well.as_table(v) for k, v in flat.items()}).items():
+            top = key.split(".", 1)[0]
+            if top in CASE_TABLES:   # [well] and [string]: a real-well case (drillstring.well)
+                if "." not in key:
+                    problems.append(f"[{key}]: must be a table (got {value!r})")
+                    continue
+                case.setdefault(top, {})[key.split(".", 1)[1]] = value
+                continue
             if key not in FIELDS:
                 problems.append(_unknown_message(key))
                 continue
             merged[key] = _coerce(FIELDS[key], value)
+        field_problems = []
         for path, field in FIELDS.items():
             msg = field.check(merged[path])
             if msg:
-                problems.append(msg)
-        if not problems:
+                field_problems.append(msg)
+        problems.extend(field_problems)
+        if not field_problems:
             problems.extend(_cross_checks(merged))
+        material = {k: merged[k] for k in FIELDS if k.startswith("material.")}
+        material_ok = all(FIELDS[k].check(v) is None for k, v in material.items())
+        hole = merged["geometry.borehole_diameter"]
+        well, string, components = _well.parse_case(
+            case, material if material_ok else None,
+            hole if FIELDS["geometry.borehole_diameter"].check(hole) is None else None, problems)
         if problems:
             raise ParameterError(problems)
         self._values = merged
+        self._well = well
+        self._string = string
+        self._components = components
 
     # --- access ---------------------------------------------------------------------
     def __getattr__(self, name: str) -> Any:
@@ -355,22 +382,56 @@ class DrillStringParams:
         return iter(self._values)
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, DrillStringParams) and other._values == self._values
+        return (isinstance(other, DrillStringParams) and other._values == self._values
+                and other._well == self._well and other._string == self._string)
 
     def __hash__(self) -> int:
-        return hash(tuple(self._values.items()))
+        if self._well is None:
+            return hash(tuple(self._values.items()))
+        return hash((tuple(self._values.items()), self._well, self._string))
 
     def __repr__(self) -> str:
         changed = {k: v for k, v in self._values.items() if v != FIELDS[k].default}
+        if self._well is not None:
+            changed = {**changed, **self.case_tables()}
         return f"DrillStringParams({changed!r})" if changed else "DrillStringParams()"
 
+    # --- the real-well case (drillstring.well); None / () for the paper's string -------
+    @property
+    def well(self) -> "_well.Well | None":
+        """The case's :class:`drillstring.well.Well` (survey, casing, hole, friction, mud
+        density, depths), or None: the paper's vertical two-section string."""
+        return self._well
+
+    @property
+    def string(self) -> "_well.DrillString | None":
+        """The case's :class:`drillstring.well.DrillString` (components from the bit up, as
+        given), or None."""
+        return self._string
+
+    @property
+    def components(self) -> "tuple[_well.ResolvedComponent, ...]":
+        """The case's components from the bit up with every default applied (lengths, steel,
+        linear mass, contact radius, buoyancy factor); () without a case."""
+        return self._components
+
+    def case_tables(self) -> dict[str, Any]:
+        """``{"well": {...}, "string": {"components": [...]}}`` as given (the TOML tables),
+        or {} without a case."""
+        if self._well is None:
+            return {}
+        return {"well": _well.as_table(self._well), "string": _well.as_table(self._string)}
+
     def to_dict(self) -> dict[str, Any]:
-        """Flat mapping dotted path -> value."""
+        """Flat mapping dotted path -> value of the :data:`SCHEMA` fields (a case's tables:
+        :meth:`case_tables`)."""
         return dict(self._values)
 
     def replace(self, **changes: Any) -> "DrillStringParams":
-        """A new parameter set with ``changes`` (dotted paths) applied and validated."""
-        return DrillStringParams({**self._values, **_flatten(changes)})
+        """A new parameter set with ``changes`` (dotted paths) applied and validated; a case
+        is kept, its keys changed by ``well.<key>`` / ``string.components`` paths."""
+        return DrillStringParams({**self._values, **_flatten(self.case_tables()),
+                                  **_flatten({k: _well.as_table(v) for k, v in changes.items()})})
 
     # --- TOML -----------------------------------------------------------------------
     @classmethod
@@ -392,6 +453,8 @@ class DrillStringParams:
                 lines.append(f"{f.name} = {_toml_value(self._values[f.path])}"
                              f"  # {f.unit or '-'}; {f.provenance}")
             lines.append("")
+        if self._well is not None:
+            lines.extend(_well.case_to_toml(self._well, self._string, _toml_value))
         text = "\n".join(lines)
         if path is not None:
             Path(path).write_text(text)

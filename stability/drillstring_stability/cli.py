@@ -113,7 +113,10 @@ def _setting(text: str) -> tuple[str, object]:
     return key.strip(), parsed
 
 
-def _load_params(path: str | None, settings) -> "object":
+def _load_params(path: str | None, settings, case: str = "refuse") -> "object":
+    """The parameters of ``--params`` and ``--set``. ``case``: what a real-well case
+    (``[well]``, ``[string]``) may do: ``"refuse"`` (the dynamic model does not take one
+    yet), ``"require"`` (torque-drag) or ``"allow"``."""
     from drillstring import DrillStringParams, ParameterError
     params = None
     if path is not None:
@@ -132,6 +135,16 @@ def _load_params(path: str | None, settings) -> "object":
             params = params.replace(**dict(settings))
         except ParameterError as exc:
             raise UsageError(f"--set: {exc}") from None
+    if case == "refuse" and params.well is not None:
+        from drillstring.model import WellCaseNotSupported, refuse_well_case
+        try:
+            refuse_well_case(params)
+        except WellCaseNotSupported as exc:
+            raise UsageError(f"--params {path}: {exc}") from None
+    if case == "require" and params.well is None:
+        raise UsageError(f"--params {path or '(none)'}: needs a well case, [well] and [[string.components]] "
+                         f"tables (the paper's default string has no survey or wall friction); e.g. "
+                         f"examples/cases/well_a.toml, docs/wells.md")
     return params
 
 
@@ -290,7 +303,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_params(args) -> int:
-    params = _load_params(args.params, args.set)
+    params = _load_params(args.params, args.set, case="allow")
     if args.out in (None, "-"):
         sys.stdout.write(params.to_toml())
     else:

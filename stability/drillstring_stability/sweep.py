@@ -199,7 +199,11 @@ def parse_spec(data: Mapping, source: str = "<spec>", base_dir: Path | None = No
             problems.append(f"sweep.params = {sw['params']!r}: no such file ({pth})")
         else:
             try:
-                base_values = DrillStringParams.from_toml(pth).to_dict()
+                loaded = DrillStringParams.from_toml(pth)
+                if loaded.well is not None:   # the runs are the dynamic model's (issue 13 points 3-5)
+                    problems.append(f"sweep.params {pth}: holds a well case ([well], [string]); the dynamic "
+                                    f"model does not take one yet (the paper's two-section string only)")
+                base_values = loaded.to_dict()
             except ParameterError as exc:
                 problems += [f"sweep.params {pth}: {q}" for q in exc.problems]
     changes = data.get("base", {})
