@@ -1,4 +1,4 @@
-"""Command line: ``python -m drillstring_stability {chart,severity,sweep,report,demo,params} ...``.
+"""Command line: ``python -m drillstring_stability {chart,severity,sweep,report,demo,torque-drag,params} ...``.
 
 Examples::
 
@@ -12,6 +12,7 @@ Examples::
         --disturbance rest --workers 2 --out sev_out
     python -m drillstring_stability severity --scheduler tcp://10.0.0.5:8786 --out sev_out
     python -m drillstring_stability sweep --spec spec.toml --out sweep_out
+    python -m drillstring_stability torque-drag --params examples/cases/well_a.toml --out td_out
 
 Ranges are ``start:stop:count`` (``count`` evenly spaced values including both ends; a
 count of 1 means the single value ``start``; a bare number is that single value); Omega in
@@ -302,6 +303,22 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_torque_drag(args) -> int:
+    from drillstring.torque_drag import torque_drag
+    params = _load_params(args.params, args.set, case="require")
+    result = torque_drag(params, element_length=args.element_length)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_json(out / "torque_drag.json")
+    result.to_csv(out / "torque_drag.csv")
+    written = ["torque_drag.json", "torque_drag.csv"]
+    if not args.no_plot:
+        _save_plot(out, "torque_drag.png", written, "torque_drag_plot", "plot_torque_drag", result)
+    print(result.summary())
+    print(f"wrote {', '.join(written)} in {out.resolve()}")
+    return 0
+
+
 def cmd_params(args) -> int:
     params = _load_params(args.params, args.set, case="allow")
     if args.out in (None, "-"):
@@ -321,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m drillstring_stability",
         description="Stability charts of steady drilling (semi-discretization of the linearised "
                     "drill-string model with Herschel-Bulkley mud).")
-    sub = ap.add_subparsers(dest="command", metavar="{chart,severity,sweep,report,demo,params}")
+    sub = ap.add_subparsers(dest="command", metavar="{chart,severity,sweep,report,demo,torque-drag,params}")
     sub.required = True
 
     def common(sp, params=True):
@@ -408,6 +425,17 @@ def build_parser() -> argparse.ArgumentParser:
     common(d, params=False)
     d.add_argument("--out", default="demo_out", metavar="DIR")
     d.set_defaults(func=cmd_demo)
+
+    td = sub.add_parser("torque-drag", help="soft-string torque and drag of a well case: torque_drag.json, "
+                                            "torque_drag.csv, torque_drag.png")
+    common(td)
+    td.set_defaults(params=None)
+    td.add_argument("--element-length", type=_positive_float, default=1.0, metavar="M",
+                    help="longest soft-string element in m (default 1; nodes also at every survey station, "
+                         "component boundary and the casing shoe)")
+    td.add_argument("--no-plot", action="store_true", help="skip torque_drag.png")
+    td.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    td.set_defaults(func=cmd_torque_drag)
 
     p = sub.add_parser("params", help="write the default parameters as TOML (a start for my.toml)")
     common(p)
