@@ -278,7 +278,12 @@ def _read_table(path: str, group: str, data: Any, problems: list[str]) -> dict[s
             ok = False
         else:
             out[name] = value
-    return out if ok else None
+    return out if ok else _Partial(out)
+
+
+class _Partial(dict):
+    """The valid values of a table that also had problems (enough for the relations
+    between them to be checked too; never turned into a dataclass)."""
 
 
 def _parse_survey(raw: Any, problems: list[str]) -> list[SurveyStation] | None:
@@ -307,7 +312,7 @@ def _parse_survey(raw: Any, problems: list[str]) -> list[SurveyStation] | None:
             ok = False
             continue
         values = _read_table(path, "well.survey", table, problems)
-        if values is None:
+        if values is None or isinstance(values, _Partial):
             ok = False
             continue
         stations.append(SurveyStation(**values))
@@ -364,27 +369,31 @@ def _parse_well(raw: Any, problems: list[str]) -> Well | None:
         return None
     values = _read_table("well", "well", raw, problems)
     stations = _parse_survey(raw.get("survey", REQUIRED), problems)
-    if values is None or stations is None:
+    if values is None:
         return None
-    v = values
+    v = values             # the relations between the valid values are checked even if others are bad
     bad = len(problems)
-    bottom = v["bit_depth"] if v["hole_depth"] is None else v["hole_depth"]
-    if v["hole_depth"] is not None and v["bit_depth"] > v["hole_depth"]:
-        problems.append(f"well.bit_depth = {v['bit_depth']!r} m: the bit is deeper than the hole "
-                        f"(well.hole_depth = {v['hole_depth']!r} m); allowed: bit_depth <= hole_depth")
-    if v["casing_shoe_depth"] > bottom:
+    has = lambda *names: all(n in v for n in names)  # noqa: E731
+    bottom = None
+    if has("bit_depth", "hole_depth"):
+        bottom = v["bit_depth"] if v["hole_depth"] is None else v["hole_depth"]
+        if v["hole_depth"] is not None and v["bit_depth"] > v["hole_depth"]:
+            problems.append(f"well.bit_depth = {v['bit_depth']!r} m: the bit is deeper than the hole "
+                            f"(well.hole_depth = {v['hole_depth']!r} m); allowed: bit_depth <= hole_depth")
+    if bottom is not None and has("casing_shoe_depth") and v["casing_shoe_depth"] > bottom:
         problems.append(f"well.casing_shoe_depth = {v['casing_shoe_depth']!r} m: below the hole bottom "
                         f"({_fmt(bottom)} m); allowed: [0, {_fmt(bottom)}] m")
-    if bottom > stations[-1].md:
+    if bottom is not None and stations and bottom > stations[-1].md:
         problems.append(f"well.hole_depth = {_fmt(bottom)} m: deeper than the survey's last station "
                         f"(well.survey[{len(stations) - 1}].md = {stations[-1].md!r} m); add a "
                         f"(projected) station at or below the hole bottom")
     for where in ("cased", "open"):
-        s, k = v[f"{where}_friction_static"], v[f"{where}_friction_kinetic"]
-        if k > s:
-            problems.append(f"well.{where}_friction_kinetic = {k!r}: must not exceed "
-                            f"well.{where}_friction_static = {s!r} (the static factor is the breakaway one)")
-    if len(problems) > bad:
+        if has(f"{where}_friction_static", f"{where}_friction_kinetic"):
+            s, k = v[f"{where}_friction_static"], v[f"{where}_friction_kinetic"]
+            if k > s:
+                problems.append(f"well.{where}_friction_kinetic = {k!r}: must not exceed well.{where}_friction_static "
+                                f"= {s!r} (the static factor is the breakaway one)")
+    if len(problems) > bad or isinstance(values, _Partial) or stations is None:
         return None
     return Well(survey=tuple(stations), **{k: val for k, val in v.items()})
 
@@ -411,15 +420,19 @@ def _parse_string(raw: Any, problems: list[str]) -> DrillString | None:
         if values is None:
             ok = False
             continue
-        if values["inner_diameter"] >= values["outer_diameter"]:
+        if isinstance(values, _Partial):
+            ok = False
+        if "inner_diameter" in values and "outer_diameter" in values and \
+                values["inner_diameter"] >= values["outer_diameter"]:
             problems.append(f"{path}.inner_diameter = {values['inner_diameter']!r} m: must be below "
-                            f"{path}.outer_diameter = {values['outer_diameter']!r} m ({values['name']!r})")
+                            f"{path}.outer_diameter = {values['outer_diameter']!r} m ({values.get('name', '?')!r})")
             ok = False
-        if values["length"] is None and i != len(comps) - 1:
-            problems.append(f"{path}.length: missing ({values['name']!r}); only the top component may omit "
-                            f"it (it is stretched to the surface); a length in (0, inf) m")
+        if "length" in values and values["length"] is None and i != len(comps) - 1:
+            problems.append(f"{path}.length: missing ({values.get('name', '?')!r}); only the top component may "
+                            f"omit it (it is stretched to the surface); a length in (0, inf) m")
             ok = False
-        out.append(Component(**values))
+        if ok:
+            out.append(Component(**values))
     return DrillString(tuple(out)) if ok else None
 
 
