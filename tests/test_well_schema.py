@@ -251,3 +251,13 @@ def test_minimum_curvature_of_a_horizontal_turn_and_a_3d_arc():
     assert np.linalg.norm(mid[0] - path.position[0]) == pytest.approx(np.linalg.norm(mid[0] - path.position[1]),
                                                                       rel=1e-12)
     assert isinstance(DrillStringParams.from_toml(WELL_A).well, Well)
+
+
+def test_params_command_writes_the_case_back(tmp_path):
+    out = tmp_path / "a.toml"
+    run = subprocess.run([sys.executable, "-m", "drillstring_stability", "params", "--params", str(WELL_A),
+                          "--set", "well.mud_density=1250", "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    q = DrillStringParams.from_toml(out)
+    assert q == DrillStringParams.from_toml(WELL_A).replace(**{"well.mud_density": 1250.0})
+    assert "[[string.components]]" in out.read_text()
