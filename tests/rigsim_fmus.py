@@ -181,8 +181,11 @@ def run_in_subprocess(code: str, tmp_path, timeout=900) -> dict:
 
     script = Path(tmp_path) / "run_sub.py"
     result = Path(tmp_path) / "out.npz"
+    # results saved, the process leaves without exit-time destructors: the test FMUs built
+    # with plain pythonfmu (the lags) run its 0.7 library, which can corrupt the heap there
     script.write_text("import numpy as np\nout = {}\n" + code
-                      + f"\nnp.savez({str(result)!r}, **out)\n")
+                      + f"\nnp.savez({str(result)!r}, **out)\n"
+                      + "import os, sys\nsys.stdout.flush()\nsys.stderr.flush()\nos._exit(0)\n")
     proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=clean_env(),
                           capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, f"subprocess failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"

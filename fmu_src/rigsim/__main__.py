@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 
@@ -73,4 +74,9 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    # leave without exit-time destructors: FMUs on pythonfmu 0.7's own library corrupt the
+    # heap there (docs/fmu.md), which would turn a finished check into a crash
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
