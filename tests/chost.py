@@ -314,3 +314,68 @@ def ecos_env(base: dict) -> dict:
         if lib.is_file():
             return {**base, "LD_LIBRARY_PATH": str(lib.parent)}
     raise HostUnavailable(f"libtbb.so.12 not in {sys.prefix}/lib: pip install tbb")
+
+
+# --- the C rig master: a system of FMUs (an SSP flattened into a plan) ------------------------
+RIG_SOURCE = Path(__file__).resolve().parent / "c_host" / "fmi2_rig.c"
+
+
+def build_rig_master(tmpdir) -> Path:
+    """Compile ``fmi2_rig.c`` into ``tmpdir/fmi2_rig`` (warnings are errors)."""
+    if not sys.platform.startswith("linux"):
+        raise HostUnavailable("the C rig master loads binaries/linux64: Linux only")
+    out = Path(tmpdir) / "fmi2_rig"
+    cmd = [compiler(), "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers()}",
+           "-o", str(out), str(RIG_SOURCE), "-ldl", "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
+    return out
+
+
+def rig_plan(ssp, dest, t_end: float, h: float, record=()) -> tuple[Path, list[str]]:
+    """Flatten an SSP into a plan for ``fmi2_rig`` (rigsim reads the SSP: its components in
+    Jacobi order, extracted FMUs, the parameter set's values as the FMPy master applies
+    them, the Real connections); returns (plan path, the recorded ``instance.variable``
+    names in CSV order)."""
+    from fmpy import extract
+    from rigsim import load_system, resolve_parameters, validate
+    from rigsim.structure import parse_value
+
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    lines, names = [], []
+    with load_system(ssp) as system:
+        set_name, _ = system.select_parameter_set(None)
+        values = resolve_parameters(system, set_name, None)
+        validate(system, values)
+        comps = {c.name: c for c in system.components}
+        for c in system.components:
+            where = extract(str(c.fmu_path), unzipdir=str(dest / c.name))
+            md = c.model_description
+            lines.append(f"fmu {c.name} {where} {md.guid} {md.coSimulation.modelIdentifier}")
+        for p in values:
+            var = comps[p.component].variables[p.variable]
+            value, _ = parse_value(var, p.value)
+            kind = {"Real": "r", "Integer": "i", "Enumeration": "i", "Boolean": "b"}.get(var.type)
+            if kind is None:
+                raise ValueError(f"{p.component}.{p.variable}: a {var.type} value (the C rig takes Real, "
+                                 "Integer and Boolean)")
+            lines.append(f"set {p.component} {kind} {var.value_reference} {float(value)!r}")
+        for k in system.connections:
+            src = comps[k.start_component].variables[k.start_variable]
+            dst = comps[k.end_component].variables[k.end_variable]
+            if src.type != "Real" or dst.type != "Real":
+                raise ValueError(f"{k.start_component}.{k.start_variable} -> {k.end_component}.{k.end_variable}: "
+                                 "the C rig connects Reals only")
+            lines.append(f"connect {k.start_component} {src.value_reference} {k.end_component} "
+                         f"{dst.value_reference} {float(k.factor)!r} {float(k.offset)!r}")
+        for name in record:
+            comp, _, var = name.partition(".")
+            lines.append(f"record {comp} {comps[comp].variables[var].value_reference}")
+            names.append(name)
+    n = int(round(t_end / h))
+    lines.append(f"run 0.0 {h!r} {n}")
+    plan = dest / "rig.plan"
+    plan.write_text("\n".join(lines) + "\n")
+    return plan, names

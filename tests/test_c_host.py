@@ -305,3 +305,40 @@ def test_no_usable_python_gives_null_and_one_message_saying_how_to_fix_it(host, 
     assert len(errors) == 1, r.log                    # one message ...
     for piece in expect + ["DRILLSTRING_FMU_PYTHON"]:  # ... saying what was looked for and how to fix it
         assert piece in errors[0], (piece, errors[0])
+
+
+# --- a rig SSP in the C rig master (several different FMUs in one non-Python process) --------
+@pytest.mark.slow
+def test_a_rig_ssp_runs_in_the_c_rig_master_as_in_the_fmpy_master(tmp_path, tmp_path_factory):
+    """rig_pi.ssp (drillstring.fmu, the PI speed controller, the autodriller, the set-point
+    table) flattened into a plan and run by tests/c_host/fmi2_rig.c under ``env -i``: the
+    bit speed equals the FMPy master's (Jacobi, same step) and the process exits 0."""
+    from rigsim_fmus import rig_ssps
+
+    ssp = rig_ssps(tmp_path_factory)["pi"]
+    try:
+        master = chost.build_rig_master(tmp_path_factory.mktemp("c_rig"))
+    except HostUnavailable as exc:
+        pytest.skip(str(exc))
+    t_end, h = 10.0, 0.01
+    plan, names = chost.rig_plan(ssp, tmp_path / "plan", t_end, h, record=["drillstring.bit_speed",
+                                                                           "controller.top_drive_torque"])
+    out = tmp_path / "rig.csv"
+    proc = subprocess.run([str(master), str(plan), str(out)], cwd=tmp_path, env=chost.host_env(True),
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0 and proc.stdout.rstrip().endswith("rig: exit 0"), proc.stdout[-3000:] + proc.stderr
+    with open(out) as f:
+        rows = list(csv.reader(f))
+    c = np.array(rows[1:], dtype=float)
+    ref = run_in_subprocess(f"""
+import rigsim
+res = rigsim.run_ssp({str(ssp)!r}, {t_end!r}, {h!r}, coupling="jacobi")
+out["time"] = res.time
+out["bit_speed"] = res["drillstring.bit_speed"]
+out["torque"] = res["controller.top_drive_torque"]
+""", tmp_path)
+    assert len(c) == len(ref["time"]) == 1001
+    np.testing.assert_allclose(c[:, 0], ref["time"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c[:, 1], ref["bit_speed"], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(c[:, 2], ref["torque"], rtol=1e-9, atol=1e-6)
+    assert c[:, 1].min() < 0.5 and c[:, 1].max() > 25.0       # the stiff PI's stick-slip, not a flat run
