@@ -69,7 +69,14 @@ def test_the_advisor_keeps_the_rig_smooth_where_the_request_is_unstable(tmp_path
     off = run_rig(tmp_path / "off", *common, "--advisor", "off")
     on = run_rig(tmp_path / "on", *common, "--advisor", "on")
     assert off["severity"] > 0.4                     # the torsional vibration grows
-    assert on["severity"] < 0.2 and on["stick_fraction"] == 0.0
+    # the default margin (5e-3 1/s): the move's oscillation fades (issue 15: < 0.005; 0.018
+    # with the former 1e-3), at (38 rad/s, 24 kN), 91 m/h (124 m/h with 1e-3)
+    assert on["severity"] < 0.005 and on["stick_fraction"] == 0.0
+    assert (on["advised"]["omega"], on["advised"]["wob"]) == pytest.approx((38.0, 24e3), abs=1e-6)
+    assert on["mean_rop_m_per_h"] == pytest.approx(90.9, abs=2.0)
+    assert on["advised"]["growth_rate"] <= -5e-3
+    assert on["advised"]["decay_time"] == pytest.approx(math.log(10) / -on["advised"]["growth_rate"])
+    assert on["advised"]["decay_time"] < 461.0
     advised = on["advised"]
     assert advised["omega"] <= 40.0 and advised["wob"] <= 60e3
     point = analyze_point(DrillStringParams(**{"operating.omega": advised["omega"],

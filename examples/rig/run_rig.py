@@ -12,10 +12,12 @@ writes
 
 * ``DIR/result.csv``: time, bit_speed, surface_speed, surface_torque, top_drive_torque,
   wob, measured_hook_load, block_velocity, stuck, off_bottom, speed_setpoint,
-  wob_setpoint, growth_rate (the FMU's stability margin output);
+  wob_setpoint, growth_rate (the FMU's stability margin output), and with the advisor
+  advised_growth_rate, advised_decay_time (its target's growth rate and time to a tenth);
 * ``DIR/summary.json``: stick-slip severity (max - min)/(2 mean) of the bit speed, stick
   fraction and mean ROP over the last 20 s, peak surface torque, and with the advisor
-  the request, the advised point and the ROP lost against the request;
+  the request, the advised point (its growth rate and time to a tenth, ``decay_time``)
+  and the ROP lost against the request;
 * ``DIR/rig.png`` (and with the advisor ``DIR/setpoint_path.png``: the set-points' path
   on the stability chart).
 
@@ -48,6 +50,8 @@ COLUMNS = {  # result.csv column -> rig variable
     "block_velocity": "autodriller.block_velocity", "stuck": "drillstring.stuck",
     "off_bottom": "drillstring.off_bottom", "speed_setpoint": "controller.speed_setpoint",
     "wob_setpoint": "autodriller.wob_setpoint", "growth_rate": "drillstring.growth_rate",
+    # with the advisor only: the chart's growth rate at its target and the time to a tenth there
+    "advised_growth_rate": "advisor.advised_growth_rate", "advised_decay_time": "advisor.advised_decay_time",
 }
 WINDOW = 20.0  # s: the summary's window at the end of the run
 
@@ -289,6 +293,9 @@ def summarize(time, cols, params, omega_req, wob_req, advisor: bool) -> dict:
     if advisor:
         requested = steady_state(params.replace(**{"operating.omega": omega_req, "operating.wob": wob_req}))
         summary["advised"] = {"omega": float(cols["speed_setpoint"][-1]), "wob": float(cols["wob_setpoint"][-1])}
+        if "advised_growth_rate" in cols:
+            summary["advised"]["growth_rate"] = float(cols["advised_growth_rate"][-1])
+            summary["advised"]["decay_time"] = float(cols["advised_decay_time"][-1])
         summary["requested_rop"] = float(requested.penetration_rate)
         summary["rop_loss"] = float(1.0 - rop / requested.penetration_rate)
     return summary

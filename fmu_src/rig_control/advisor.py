@@ -16,7 +16,27 @@ The outputs move toward the advised point at bounded rates (``omega_rate``, ``wo
 they never jump.  A chart without any stable node within the limits is reported when
 the advisor is built (:attr:`Advisor.warning`, naming the limits and the chart's ranges)
 and the request then passes through (at the same bounded rates), nothing else chosen.
+The output ``advised_decay_time`` is the time (s) a torsional oscillation at the target
+point takes to decay to a tenth, ln(10) / -growth rate (negative where it grows: minus
+the time to grow tenfold; 0 without a chart value).
 Plain Python, no numpy.
+
+**The default margin (5e-3 1/s) and why not a minute.**  A driller accepts a torsional
+oscillation that decays to a tenth within about a minute of reaching the target: growth
+rate <= -ln(10) / 60 s = -0.0384 1/s (:data:`DRILLER_MARGIN`).  The rig's chart (top
+boundary ``speed_loop`` with the stiff PI's gains, kp = 145 kN.m.s, ki = 725 kN.m; 31 x 31
+nodes over 5-60 rad/s, 10-80 kN) reaches at most -0.0136 1/s (at 30.7 rad/s, 10 kN: a
+tenth in 169 s), so no set-point within the limits meets the minute with the stiff PI
+(soft_speed's chart meets it at every cutting node; the cure for the stiff PI is the
+loop, not the set-point).  Towards the request (40 rad/s, 60 kN) the margin trades ROP
+for damping: 1e-3 -> (36.2 rad/s, 31 kN), -0.0013 1/s, 124 m/h; 3e-3 -> 109 m/h; 5e-3 ->
+(38 rad/s, 24 kN), -0.0052 1/s, 91 m/h; 7e-3 -> 74 m/h; 1e-2 -> (32.5 rad/s, 17 kN),
+44 m/h.  The rig after such a move starts with a severity of about 0.02 (the first mode
+excited by the ramps); it falls to 0.005 by the end of the README's 300 s run at
+exp(-280 s * margin) <= 0.25, i.e. margin >= 5e-3: the smallest margin that makes the
+move's oscillation fade within the run, at the highest ROP that allows.  In the rig the
+decay follows the chart (7e-3: severity 0.0219 -> 0.0040 over 260 s, 0.0065 1/s;
+1e-2: 0.0124 -> 0.0010, 0.0097 1/s).
 """
 from __future__ import annotations
 
@@ -25,7 +45,23 @@ from typing import Any, Mapping
 
 from .base import ControlLaw, ControlSettingError, Port, Setting
 
-__all__ = ["Advisor", "check_chart"]
+__all__ = ["Advisor", "check_chart", "decay_time", "DEFAULT_MARGIN", "DRILLER_MARGIN"]
+
+#: what a driller accepts: an oscillation decays to a tenth within a minute, growth rate
+#: <= -ln(10) / 60 s = -0.0384 1/s
+DRILLER_MARGIN = math.log(10.0) / 60.0
+#: the default margin (1/s): a tenth in ln(10)/5e-3 = 461 s; the most the stiff PI rig's
+#: chart allows at a useful ROP (module docstring)
+DEFAULT_MARGIN = 5e-3
+
+
+def decay_time(growth_rate: float) -> float:
+    """Time (s) an oscillation growing at ``growth_rate`` (1/s) takes to decay to a tenth,
+    ln(10) / -growth_rate: negative where it grows (minus the time to grow tenfold), 0 where
+    there is no growth rate (0 or NaN: outside the chart).  Finite, as FMI outputs must be."""
+    if not (growth_rate == growth_rate) or growth_rate == 0.0:
+        return 0.0
+    return math.log(10.0) / -growth_rate
 
 
 def check_chart(chart: Mapping[str, Any]) -> list[str]:
@@ -61,14 +97,18 @@ class Advisor(ControlLaw):
         Port("speed_setpoint", "rad/s", "Advised top-drive speed set-point"),
         Port("wob_setpoint", "N", "Advised WOB set-point"),
         Port("advised_growth_rate", "1/s", "Chart growth rate at the advised target point"),
+        Port("advised_decay_time", "s", "Time a torsional oscillation at the advised target point takes to "
+             "decay to a tenth, ln(10) / -growth rate (negative: it grows, minus the time to grow "
+             "tenfold; 0: no chart value)"),
     )
     settings = (
         Setting("omega_min", "rad/s", 5.0, "Lowest rotary speed the rig may run", low=0.0),
         Setting("omega_max", "rad/s", 60.0, "Highest rotary speed the rig may run", low=0.0, low_open=True),
         Setting("wob_min", "N", 10e3, "Lowest WOB the rig may hold", low=0.0),
         Setting("wob_max", "N", 80e3, "Highest WOB the rig may hold", low=0.0, low_open=True),
-        Setting("margin", "1/s", 1e-3, "Required stability margin: growth rate <= -margin "
-                "(1e-3: disturbances decay at least e-fold in 1000 s)", low=0.0),
+        Setting("margin", "1/s", DEFAULT_MARGIN, "Required stability margin: growth rate <= -margin "
+                "(5e-3: an oscillation decays to a tenth in at most ln(10)/5e-3 = 461 s; see the module "
+                "docstring for why not the driller's minute, ln(10)/60 s = 0.038 1/s)", low=0.0),
         Setting("omega_rate", "rad/s2", 1.0, "Largest rate of change of the speed set-point",
                 low=0.0, low_open=True),
         Setting("wob_rate", "N/s", 2e3, "Largest rate of change of the WOB set-point", low=0.0, low_open=True),
@@ -175,7 +215,8 @@ class Advisor(ControlLaw):
 
     def _outputs(self) -> dict[str, float]:
         x = self._x
-        return {"speed_setpoint": x["speed"], "wob_setpoint": x["wob"], "advised_growth_rate": x["target_growth"]}
+        return {"speed_setpoint": x["speed"], "wob_setpoint": x["wob"], "advised_growth_rate": x["target_growth"],
+                "advised_decay_time": decay_time(x["target_growth"])}
 
 
 def _bracket(axis, value) -> int:
