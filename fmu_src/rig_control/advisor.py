@@ -32,9 +32,12 @@ loop, not the set-point).  Towards the request (40 rad/s, 60 kN) the margin trad
 for damping: 1e-3 -> (36.2 rad/s, 31 kN), -0.0013 1/s, 124 m/h; 3e-3 -> 109 m/h; 5e-3 ->
 (38 rad/s, 24 kN), -0.0052 1/s, 91 m/h; 7e-3 -> 74 m/h; 1e-2 -> (32.5 rad/s, 17 kN),
 44 m/h.  The rig after such a move starts with a severity of about 0.02 (the first mode
-excited by the ramps); it falls to 0.005 by the end of the README's 300 s run at
-exp(-280 s * margin) <= 0.25, i.e. margin >= 5e-3: the smallest margin that makes the
-move's oscillation fade within the run, at the highest ROP that allows.  In the rig the
+excited by the ramps; 20-40 s: 0.022, 0.019, 0.022 for the 1e-3, 3e-3, 7e-3 targets); it
+falls to 0.005 by the end of the README's 300 s run at exp(-280 s * margin) <= 0.25, i.e.
+margin >= 5e-3: the smallest margin that makes the move's oscillation fade within the
+run, at the highest ROP that allows.  (The 5e-3 target's own move excites less, 0.0007
+at 20-40 s: its 10 s WOB ramp is close to 4 periods of the first mode, 2.52 s; 280-300 s:
+0.0002.)  In the rig the
 decay follows the chart (7e-3: severity 0.0219 -> 0.0040 over 260 s, 0.0065 1/s;
 1e-2: 0.0124 -> 0.0010, 0.0097 1/s).
 """
