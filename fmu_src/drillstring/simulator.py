@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernel, step_args
+from .layout import StateLayout, state_layout
 from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_fill_steady, buffer_grow,
                            buffer_push_counted, hint_allocate)
 from ._jit import JIT_ENABLED
@@ -34,9 +35,15 @@ from .model import modal_basis, steady_state
 from .params import DrillStringParams, ParameterError
 from .signals import INPUTS, OUTPUTS
 
-__all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_BUFFER_GROWTH"]
+__all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_BUFFER_GROWTH",
+           "HANG_TOLERANCE", "HANG_MAX_ITERATIONS"]
 
 MAX_BUFFER_GROWTH = 16
+
+# the hanging string's static equilibrium (Simulator._hang): Newton until the largest
+# residual (modal accelerations) is at most HANG_TOLERANCE times the
+# largest at the initial guess (at least 1), in at most HANG_MAX_ITERATIONS iterations
+HANG_TOLERANCE, HANG_MAX_ITERATIONS = 1e-12, 20
 
 # bounds of the step inputs (sanity limits of a rig, not physics): |omega_top| (rad/s),
 # |top_drive_torque| (N m), |block_velocity| (m/s); the hook load lies in [-M g, 2 M g]
@@ -101,11 +108,13 @@ class Simulator:
         self.basis = modal_basis(params)
         self.steady = steady_state(params, self.basis)
         self.model = kernel.pack_model(self.basis, self.steady, params)
-        nx, nt = self.basis.n_axial, self.model.psi.shape[0]
-        self._n = 1 + nx + nt
-        self._nx, self._nt = nx, nt
-        self._nt_elastic = self.basis.n_torsional
         self.torque_mode = params.top_drive.mode == "torque"
+        self.layout = state_layout(self.basis.n_axial, self.basis.n_torsional, self.torque_mode)
+        nx, nt = self.layout.n_axial, self.layout.n_torsional_coordinates
+        assert nt == self.model.psi.shape[0], (nt, self.model.psi.shape)
+        self._n = self.layout.n
+        self._nx, self._nt = nx, nt
+        self._nt_elastic = self.layout.n_torsional
         self.block_mode = params.hoisting.mode == "block_velocity"
         self.time_step = params.simulation.time_step
         # response of the modal speeds to a unit jump of the surface speed (speed mode): the
@@ -114,7 +123,7 @@ class Simulator:
         m2_inv_psi = np.linalg.solve(self.basis.M2, self.basis.psi_bit)
         self._top_projection = m2_inv_psi / (self.basis.psi_bit @ m2_inv_psi)
         self._initial_capacity = int(buffer_capacity(params.simulation.max_delay, self.time_step))
-        self._work = kernel.work_allocate(2 * self._n + 1, nx, nt)
+        self._work = kernel.work_allocate(self.layout.size, nx, nt)
         self._info = np.zeros(len(kernel.INFO_FIELDS))
         self._failed = ""
         self._nominal = self._nominal_of(self.steady)
@@ -126,7 +135,7 @@ class Simulator:
                               ("hook_load", "N", self._hook_low, self._hook_high),
                               ("top_drive_torque", "N.m", -TORQUE_LIMIT, TORQUE_LIMIT),
                               ("block_velocity", "m/s", -BLOCK_SPEED_LIMIT, BLOCK_SPEED_LIMIT))
-        self._jump_start = self._n + 1 + nx          # first torsional modal speed in z
+        self._jump_start = self.layout.torsional_speeds.start   # first torsional modal speed in z
         self._out = np.zeros(len(OUTPUTS))          # outputs of the last step_to (OUTPUTS order)
         self._progress = np.zeros(2, dtype=np.int64)
         self._run_intervals = None
@@ -174,12 +183,12 @@ class Simulator:
 
     # --- construction of the initial state ---------------------------------------------
     def _reset_state(self) -> None:
-        n, nx = self._n, self._nx
-        self.z = np.zeros(2 * n + 1)
+        lay = self.layout
+        self.z = np.zeros(lay.size)
         if self.torque_mode:
-            self.z[2 * n - 1] = self.steady.omega          # the top drive turns at Omega
+            self.z[lay.top_speed] = self.steady.omega          # the top drive turns at Omega
         if self.block_mode:
-            self.z[2 * n] = self.steady.hook_load / self.params.hoisting.line_stiffness
+            self.z[lay.line_stretch] = self.steady.hook_load / self.params.hoisting.line_stiffness
         self.theta = np.zeros(1)
         self._time = np.zeros(1)
         self._omega_prev = np.array([self.steady.omega])
@@ -193,8 +202,8 @@ class Simulator:
             # bit speed changed by Omega * perturbation at t = 0, along the elastic torsional shapes
             psi_bit = self.basis.psi_bit
             kick = p.bit_speed_perturbation * self.steady.omega
-            self.z[n + 1 + nx:n + 1 + nx + self._nt_elastic] += kick * psi_bit / (psi_bit @ psi_bit)
-        self.z[n] += p.bit_velocity_perturbation
+            self.z[lay.torsional_speeds] += kick * psi_bit / (psi_bit @ psi_bit)
+        self.z[lay.drift_speed] += p.bit_velocity_perturbation
         self._fill_history(bottom_offset)
 
     def _fill_history(self, bottom_offset: float) -> None:
@@ -214,8 +223,7 @@ class Simulator:
                             i[kernel.I_BIT_SPEED], i[kernel.I_BOTTOM_POS], i[kernel.I_BOTTOM_VEL])
 
     def _bit_angle_now(self) -> float:
-        n, nx = self._n, self._nx
-        return float(self.theta[0] * (not self.torque_mode) + self.model.psi_bit @ self.z[1 + nx:n])
+        return float(self.theta[0] * (not self.torque_mode) + self.model.psi_bit @ self.z[self.layout.torsional_all])
 
     def _hang(self) -> float:
         """Static equilibrium of the string hanging off bottom at rest; returns the bit position.
@@ -227,12 +235,16 @@ class Simulator:
         kernel's own equations with zero accelerations (Newton on finite differences of
         :func:`drillstring.kernel.rhs`, so the equilibrium is exactly the model's).
         """
-        n, nx, nte = self._n, self._nx, self._nt_elastic
-        self.z[n] = -self.steady.penetration_rate
+        lay = self.layout
+        self.z[lay.drift_speed] = -self.steady.penetration_rate
         if self.torque_mode:
-            self.z[2 * n - 1] = 0.0
-        unknowns = list(range(1, 1 + nx + nte)) + ([2 * n] if self.block_mode else [])
-        residual_rows = [n + k for k in unknowns[:nx + nte]] + ([n] if self.block_mode else [])
+            self.z[lay.top_speed] = 0.0
+        elastic = lay.elastic
+        unknowns = list(range(elastic.start, elastic.stop)) + ([lay.line_stretch] if self.block_mode else [])
+        # the accelerations of the elastic coordinates (and of the rigid body, which the
+        # line's stretch holds in block_velocity mode)
+        residual_rows = [lay.speed(k) for k in unknowns[:elastic.stop - elastic.start]] \
+            + ([lay.drift_speed] if self.block_mode else [])
         # a far bottom while solving: the bit is off bottom
         self._history_far_below()
         dz = np.zeros_like(self.z)
@@ -242,16 +254,31 @@ class Simulator:
                        dz, self._info, self._work[5])
             return dz[residual_rows].copy()
 
-        for _ in range(4):
-            r0 = residual(self.z)
+        r0 = residual(self.z)
+        size = float(np.max(np.abs(r0), initial=0.0))
+        tolerance = HANG_TOLERANCE * max(1.0, size)
+        iterations = 0
+        while not size <= tolerance:          # NaN does not converge either
+            if iterations == HANG_MAX_ITERATIONS:
+                raise SimulationError(
+                    f"the hanging string's static equilibrium (hoisting.initial_clearance = "
+                    f"{self.params.hoisting.initial_clearance:g} m) did not converge: largest residual "
+                    f"{size:.3g} after {iterations} Newton iterations (tolerance {tolerance:.3g})")
             jac = np.zeros((len(unknowns), len(unknowns)))
             for c, j in enumerate(unknowns):
                 step = 1e-6 * max(1.0, abs(self.z[j]))
                 zp = self.z.copy()
                 zp[j] += step
                 jac[:, c] = (residual(zp) - r0) / step
-            self.z[unknowns] -= np.linalg.solve(jac, r0)
-        residual(self.z)
+            try:
+                self.z[unknowns] -= np.linalg.solve(jac, r0)
+            except np.linalg.LinAlgError:
+                raise SimulationError(f"the hanging string's static equilibrium: singular Jacobian after "
+                                      f"{iterations} Newton iterations, largest residual {size:.3g}") from None
+            iterations += 1
+            r0 = residual(self.z)
+            size = float(np.max(np.abs(r0)))
+        self._hang_iterations, self._hang_residual = iterations, size
         return float(self._info[kernel.I_BIT_POS])
 
     def _history_far_below(self) -> None:
