@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .laws import friction_slope
+from .layout import StateLayout, state_layout
 from .model import (ModalBasis, SteadyState, TorsionalBlock, bit_rock_constants, modal_basis, steady_states,
                     torsional_block)
 from .params import DrillStringParams
@@ -84,16 +85,24 @@ class LinearModel:
         return self.status == "ok"
 
 
+def _layout(basis: ModalBasis, tor: TorsionalBlock) -> StateLayout:
+    """The state layout of the linear model, [y, y'] (:mod:`drillstring.layout`)."""
+    lay = state_layout(basis.n_axial, basis.n_torsional, tor.torque_mode)
+    assert lay.n_torsional_coordinates == tor.size, (lay, tor.size)
+    return lay
+
+
 def _mass_matrices(basis: ModalBasis, steady: SteadyState, tor: TorsionalBlock) -> np.ndarray:
     """(k, N, N) mass matrices of y'' with the rigid-body inertia coupling (x'' terms of Eqs. 38-39)."""
-    nx, nt = basis.n_axial, tor.size
-    n, k = 1 + nx + nt, len(steady.omega)
+    lay = _layout(basis, tor)
+    n, k = lay.n, len(steady.omega)
+    ix, ir, is_ = lay.drift, lay.axial, lay.torsional_all
     mass = np.zeros((k, n, n))
-    mass[:, 0, 0] = basis.mass
-    mass[:, 1:1 + nx, 0] = steady.int_eta_inertia
-    mass[:, 1 + nx:, 0] = tor.int_psi_inertia
-    mass[:, 1:1 + nx, 1:1 + nx] = basis.M1
-    mass[:, 1 + nx:, 1 + nx:] = tor.M2
+    mass[:, ix, ix] = basis.mass
+    mass[:, ir, ix] = steady.int_eta_inertia
+    mass[:, is_, ix] = tor.int_psi_inertia
+    mass[:, ir, ir] = basis.M1
+    mass[:, is_, is_] = tor.M2
     return mass
 
 
@@ -127,9 +136,9 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
     basis = modal_basis(params)
     steady = steady_states(params, omega, wob, basis)
     tor = torsional_block(basis, steady, params)   # top boundary: speed or torque mode
-    nx, nt = basis.n_axial, tor.size
-    n, k = 1 + nx + nt, len(steady.omega)
-    ix, ir, is_ = 0, slice(1, 1 + nx), slice(1 + nx, n)
+    lay = _layout(basis, tor)
+    n, k = lay.n, len(steady.omega)
+    ix, ir, is_ = lay.drift, lay.axial, lay.torsional_all
     b, f, mud = params.bit, params.friction, params.mud
     omega, v0 = steady.omega, steady.penetration_rate
     bit = bit_rock_constants(params)
@@ -139,7 +148,7 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
 
     # depth of cut, Eq. (59) with Eq. (34): c = [1, eta(L), -(V0/Omega) psi(L)]
     depth = np.zeros((k, n))
-    depth[:, 0] = 1.0
+    depth[:, ix] = 1.0
     depth[:, ir] = basis.eta_bit
     depth[:, is_] = -(v0 / omega)[:, None] * tor.psi_bit
     force_per_depth = np.concatenate([[-cut_force], -cut_force * basis.eta_bit, -cut_torque * tor.psi_bit])
@@ -168,7 +177,7 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
         # the top drive's PI speed loop: T_motor - T0 = kp (Omega - theta') + ki int(Omega - theta')
         # = -kp theta'_dev - ki theta_dev (the integral of the speed error is minus the top
         # angle's deviation from Omega t): a spring and a damper on theta
-        it = n - 1
+        it = lay.top_angle
         stiff[:, it, it] -= params.stability.speed_ki
         damp[:, it, it] -= params.stability.speed_kp
     if mud.on_torsional:
@@ -177,11 +186,11 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
 
     mass = _mass_matrices(basis, steady, tor)
     delay_coupling = b.n_blades * force_per_depth[None, :, None] * depth[:, None, :]
-    A = np.zeros((k, 2 * n, 2 * n))
+    A = np.zeros((k, lay.linear_size, lay.linear_size))
     A[:, :n, n:] = np.eye(n)
     A[:, n:, :n] = np.linalg.solve(mass, stiff + delay_coupling)
     A[:, n:, n:] = np.linalg.solve(mass, damp)
-    B = np.zeros((k, 2 * n, n))
+    B = np.zeros((k, lay.linear_size, n))
     B[:, n:, :] = -np.linalg.solve(mass, delay_coupling)
     finite = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(B), axis=(1, 2))
     status = np.where(~np.isfinite(steady.depth_of_cut), "no cutting", np.where(finite, "ok", "not finite"))

@@ -399,6 +399,8 @@ class Simulator:
         ValueError, SimulationError
             as :meth:`step`.
         """
+        if not (-math.inf < t_end < math.inf and -math.inf < start_time < math.inf):
+            self._refuse_times(t_end, start_time, dt, omega_top, hook_load, top_drive_torque, block_velocity)
         self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
         return self._out.tolist()
 
@@ -419,6 +421,8 @@ class Simulator:
                    block_velocity: float, start_time: float = 0.0) -> None:
         """:meth:`step_to` without the returned list: the outputs are in the array given to
         :meth:`bind_outputs` (signals.OUTPUTS order, flags as 0.0 / 1.0)."""
+        if not (-math.inf < t_end < math.inf and -math.inf < start_time < math.inf):
+            self._refuse_times(t_end, start_time, dt, omega_top, hook_load, top_drive_torque, block_velocity)
         self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
 
     def fast_step(self) -> tuple[int, int]:
@@ -439,8 +443,14 @@ class Simulator:
     def finish_step(self, status: int, done: int, length: float) -> None:
         """Finish a step that :meth:`fast_step`'s C function stopped early (its result:
         the kernel's status, internal steps done, step length): grow the history and go
-        on, or raise SimulationError."""
-        self._finish(int(status), int(done), float(length))
+        on, or raise SimulationError (ValueError, nothing changed, for a result no step gives)."""
+        status, done, length = int(status), int(done), float(length)
+        if not (0.0 < length < math.inf and 0 < status < len(kernel.STATUS_TEXT)
+                and 0 <= done <= kernel.substeps(length, self.time_step)):
+            raise ValueError(f"finish_step(status={status}, done={done}, length={length!r}): not the result of "
+                             f"a step the compiled step stopped early (status 1..{len(kernel.STATUS_TEXT) - 1}, "
+                             f"0 <= done <= the step's internal steps, length a finite number > 0 s)")
+        self._finish(status, done, length)
 
     def _step_held(self, dt, t_end, start_time, w, hl, tq, bv) -> None:
         """The step of :meth:`step` and :meth:`step_to`: the checks (one chained comparison,
@@ -452,6 +462,14 @@ class Simulator:
         status, done, length = self._step_compiled(*self._step_args, dt, t_end, start_time, w, hl, tq, bv)
         if status != kernel.STATUS_OK:
             self._finish(status, done, length)
+
+    def _refuse_times(self, t_end, start_time, dt, w, hl, tq, bv) -> None:
+        """Raise for a step_to / advance_to whose end time or origin is not a finite number
+        (with every other problem of its arguments named too)."""
+        problems = [f"{name} = {value!r} s: must be a finite number" for name, value in
+                    (("t_end", t_end), ("start_time", start_time))
+                    if not (isinstance(value, (int, float)) and math.isfinite(value))]
+        raise ValueError("; ".join(problems + self.check_inputs(w, hl, dt, tq, bv)))
 
     def _refuse(self, dt, w, hl, tq, bv) -> None:
         """Raise for bad step inputs (all of them named) or a simulation that failed earlier."""
@@ -501,15 +519,38 @@ class Simulator:
         """``step(lengths[k], ...)`` for every k with the same inputs, in one compiled loop;
         the kernel's info vector after interval k goes to ``record[k + 1]`` (rows of
         ``kernel.INFO_FIELDS``).  The same steps, arithmetic and errors as the calls of
-        :meth:`step` (the first interval goes through it: checks, surface-speed jump)."""
+        :meth:`step` (the first interval goes through it: checks, surface-speed jump).
+
+        Every argument is checked before anything moves: a bad length (any interval), a
+        bad input, a ``record`` of the wrong shape or type, or a simulation that failed
+        earlier raise (ValueError, TypeError, SimulationError) with the state unchanged.
+        """
         lengths = np.ascontiguousarray(lengths, dtype=np.float64)
+        if lengths.ndim != 1:
+            raise ValueError(f"lengths: expected a 1-d sequence of interval lengths, got shape {lengths.shape}")
         if len(lengths) == 0:
             return
-        self.step(float(lengths[0]), omega_top, hook_load, top_drive_torque, block_velocity)
-        record[1] = self._info
-        bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths) if not (0.0 < v < math.inf)]
+        bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
         if bad:
             raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(bad[:5]))
+        rows = (len(lengths) + 1, len(kernel.INFO_FIELDS))
+        if not (isinstance(record, np.ndarray) and record.dtype == np.float64 and record.ndim == 2
+                and record.shape[0] >= rows[0] and record.shape[1] == rows[1] and record.flags.c_contiguous
+                and record.flags.writeable):
+            shape = getattr(record, "shape", None)
+            raise ValueError(f"record: expected a writable C-contiguous float64 array of at least {rows[0]} rows "
+                             f"and {rows[1]} columns (kernel.INFO_FIELDS), got "
+                             f"{getattr(record, 'dtype', type(record).__name__)} {shape}")
+        nom = self._nominal
+        held = tuple(float(nom[i] if v is None else v)     # as step() reads them
+                     for i, v in enumerate((omega_top, hook_load, top_drive_torque, block_velocity)))
+        problems = self.check_inputs(held[0], held[1], float(lengths[0]), held[2], held[3])
+        if problems:
+            raise ValueError("; ".join(problems))
+        if self._failed:
+            raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
+        self.step(float(lengths[0]), omega_top, hook_load, top_drive_torque, block_velocity)
+        record[1] = self._info
         if not self._run_intervals:
             self._run_intervals = _compiled_entry(kernel.advance_intervals, (
                 self.z, self.theta, self._time, lengths, 1, self._u, self.model, self.times, self.values,
@@ -534,6 +575,13 @@ class Simulator:
     def _fail(self, reason: str) -> None:
         self._failed = reason
         raise SimulationError(reason)
+
+    @property
+    def info(self) -> np.ndarray:
+        """The kernel's info vector at the current time (a copy; ``kernel.INFO_FIELDS``
+        order: bit speed, WOB, TOB, depth of cut, delay, ...): what :func:`simulate`
+        records after each interval, the outputs among its entries."""
+        return self._info.copy()
 
     def outputs(self) -> dict:
         """Output values (signals.OUTPUTS names) at the current time."""
@@ -653,7 +701,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
     times = np.linspace(0.0, n_out * output_interval, n_out + 1)
     lengths = np.diff(times)
     record = np.empty((n_out + 1, len(kernel.INFO_FIELDS)))
-    record[0] = sim._info
+    record[0] = sim.info
     sources = (omega_top, hook_load, top_drive_torque, block_velocity)
     bar = None
     if progress:
@@ -680,7 +728,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
         for k in range(n_out):
             t = times[k]
             sim.step(lengths[k], *(value(source, t) for source in sources))
-            record[k + 1] = sim._info
+            record[k + 1] = sim.info
             if bar is not None:
                 bar.update(1)
     if bar is not None:
