@@ -24,9 +24,10 @@ import numpy as np
 from .laws import friction_coefficient, hb_slope_array, hb_stress_array
 from .modes import BarModes, axial_modes, torsional_modes
 from .params import DrillStringParams, ParameterError
+from .sections import annulus_area, polar_moment
 
 __all__ = ["WellCaseNotSupported", "refuse_well_case", "ModalBasis", "SteadyState", "TorsionalBlock", "torsional_block", "BitRockConstants", "bit_rock_constants", "modal_basis",
-           "steady_state", "steady_states"]
+           "steady_state", "steady_states", "hanging_weight"]
 
 @dataclass(frozen=True)
 class ModalBasis:
@@ -161,8 +162,8 @@ def _modal_basis_cached(key: tuple) -> ModalBasis:
     L = L1 + L2
     do = (g("pipe_outer_diameter"), g("collar_outer_diameter"))
     di = (g("pipe_inner_diameter"), g("collar_inner_diameter"))
-    area = tuple(math.pi / 4.0 * (o ** 2 - i ** 2) for o, i in zip(do, di))
-    polar = tuple(math.pi / 32.0 * (o ** 4 - i ** 4) for o, i in zip(do, di))
+    area = tuple(annulus_area(o, i) for o, i in zip(do, di))
+    polar = tuple(polar_moment(o, i) for o, i in zip(do, di))
     gap = tuple((g("borehole_diameter") - o) / 2.0 for o in do)
     mass = rho * (area[0] * L1 + area[1] * L2)
 
@@ -315,6 +316,16 @@ def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega, slope
         value = law(rd * omega / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
         out[:, k] = rd * math.pi * do * value * (rd / gap if slope else 1.0)
     return out
+
+
+def hanging_weight(params: DrillStringParams, basis: ModalBasis | None = None,
+                   steady: SteadyState | None = None) -> float:
+    """Hook load of the string hanging at rest off bottom (N): M g less the steady mud drag
+    that the rigid-body equation holds (Eq. 48, MODEL_NOTES); no buoyancy in the model.
+    ``basis`` and ``steady`` (of ``params``) when the caller has them."""
+    basis = modal_basis(params) if basis is None else basis
+    steady = steady_state(params, basis) if steady is None else steady
+    return float(basis.mass * params.material.gravity - steady.mud_force)
 
 
 def steady_state(params: DrillStringParams, basis: ModalBasis | None = None) -> SteadyState:

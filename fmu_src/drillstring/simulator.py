@@ -31,7 +31,7 @@ from .layout import StateLayout, state_layout
 from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_fill_steady, buffer_grow,
                            buffer_push_counted, hint_allocate)
 from ._jit import JIT_ENABLED
-from .model import modal_basis, steady_state
+from .model import hanging_weight, modal_basis, steady_state
 from .params import DrillStringParams, ParameterError
 from .signals import INPUTS, OUTPUTS
 
@@ -179,7 +179,7 @@ class Simulator:
     def hanging_weight(self) -> float:
         """Hook load of the string hanging at rest off bottom: M g less the steady mud drag
         that the rigid-body equation holds (Eq. 48, MODEL_NOTES); no buoyancy in the model (N)."""
-        return float(self.basis.mass * self.params.material.gravity - self.steady.mud_force)
+        return hanging_weight(self.params, self.basis, self.steady)
 
     # --- construction of the initial state ---------------------------------------------
     def _reset_state(self) -> None:

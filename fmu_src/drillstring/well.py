@@ -52,9 +52,10 @@ Plain Python (no numpy): it is imported by :mod:`drillstring.params`.
 from __future__ import annotations
 
 import difflib
-import math
 from dataclasses import dataclass, fields as dc_fields
 from typing import Any, Mapping
+
+from .sections import annulus_area, polar_moment
 
 __all__ = ["REQUIRED", "WELL_SCHEMA", "WELL_FIELDS", "SurveyStation", "Component", "Well", "DrillString",
            "ResolvedComponent", "parse_case", "case_to_toml", "LENGTH_TOLERANCE"]
@@ -491,11 +492,11 @@ def resolve_components(well: Well, string: DrillString, material: Mapping[str, A
         rho = c.density if c.density is not None else material["material.density"]
         E = c.youngs_modulus if c.youngs_modulus is not None else material["material.youngs_modulus"]
         G = c.shear_modulus if c.shear_modulus is not None else material["material.shear_modulus"]
-        area = math.pi / 4.0 * (c.outer_diameter ** 2 - c.inner_diameter ** 2)
+        area = annulus_area(c.outer_diameter, c.inner_diameter)
         out.append(ResolvedComponent(
             name=c.name, length=length, md_bottom=md, md_top=md - length,
             outer_diameter=c.outer_diameter, inner_diameter=c.inner_diameter, area=area,
-            polar_moment=math.pi / 32.0 * (c.outer_diameter ** 4 - c.inner_diameter ** 4),
+            polar_moment=polar_moment(c.outer_diameter, c.inner_diameter),
             linear_mass=c.linear_mass if c.linear_mass is not None else rho * area,
             contact_radius=0.5 * (c.contact_diameter if c.contact_diameter is not None else c.outer_diameter),
             youngs_modulus=E, shear_modulus=G, density=rho, buoyancy_factor=1.0 - well.mud_density / rho))

@@ -105,7 +105,8 @@ from __future__ import annotations
 
 import math
 
-from drillstring.model import bit_rock_constants, modal_basis, steady_state
+from drillstring.model import bit_rock_constants, hanging_weight, modal_basis, steady_state
+from drillstring.sections import annulus_area, polar_moment
 from drillstring.params import DrillStringParams
 
 __all__ = ["pipe_impedance", "stick_slip_frequency", "axial_stiffness", "pi_settings",
@@ -134,7 +135,7 @@ AUTODRILLER_TAG_FRACTION = 0.1
 def pipe_impedance(params: DrillStringParams) -> float:
     """Torsional impedance of the drill pipe Z = J_p sqrt(G rho) (N.m.s/rad)."""
     g = params.geometry
-    jp = math.pi / 32.0 * (g.pipe_outer_diameter ** 4 - g.pipe_inner_diameter ** 4)
+    jp = polar_moment(g.pipe_outer_diameter, g.pipe_inner_diameter)
     return jp * math.sqrt(params.material.shear_modulus * params.material.density)
 
 
@@ -146,8 +147,8 @@ def stick_slip_frequency(params: DrillStringParams) -> float:
 def axial_stiffness(params: DrillStringParams) -> float:
     """Static axial stiffness between block and bit (N/m): drill line in series with pipe and collar."""
     g, e = params.geometry, params.material.youngs_modulus
-    area_p = math.pi / 4.0 * (g.pipe_outer_diameter ** 2 - g.pipe_inner_diameter ** 2)
-    area_c = math.pi / 4.0 * (g.collar_outer_diameter ** 2 - g.collar_inner_diameter ** 2)
+    area_p = annulus_area(g.pipe_outer_diameter, g.pipe_inner_diameter)
+    area_c = annulus_area(g.collar_outer_diameter, g.collar_inner_diameter)
     compliance = g.pipe_length / (e * area_p) + g.collar_length / (e * area_c)
     line = params["hoisting.line_stiffness"]
     return 1.0 / (compliance + 1.0 / line)
@@ -234,12 +235,11 @@ def autodriller_settings(params: DrillStringParams, on_bottom: bool = True) -> d
     rest (a start off bottom).
     """
     basis = modal_basis(params)
-    weight = basis.mass * params.material.gravity
     design = autodriller_poles(params)
-    st = steady_state(params)
+    st = steady_state(params, basis)
     v0 = float(st.penetration_rate)
     rop_limit = max(1.5 * v0, 0.01)
-    return {"off_bottom_hook_load": float(weight - st.mud_force), "kp": design["kp"], "ki": design["ki"],
+    return {"off_bottom_hook_load": hanging_weight(params, basis, st), "kp": design["kp"], "ki": design["ki"],
             "filter_time": design["filter_time"], "tag_fraction": AUTODRILLER_TAG_FRACTION,
             "rop_limit": rop_limit, "pickup_limit": rop_limit,
             "initial_velocity": v0 if on_bottom else 0.0}
