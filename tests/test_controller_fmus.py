@@ -91,16 +91,14 @@ def plain_trace(law: str) -> tuple[dict, list[dict]]:
 # --- the subprocess harness -------------------------------------------------------------
 _PRELUDE = r'''
 import json, math, os, re, sys
-from ctypes import byref
 from pathlib import Path
 
 SPEC, RESULT = json.loads(Path(sys.argv[1]).read_text()), sys.argv[2]
 assert "rig_control" not in sys.modules
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave
+from rigsim.fmi_host import fmi2_callbacks   # the master's callback set-up (fmpy only)
 
 LOG = []
 
@@ -109,11 +107,7 @@ def _logger(env, instance, status, category, message):
     LOG.append((instance.decode(), int(status), (category or b"").decode(), message.decode()))
 
 
-CALLBACKS = fmi2CallbackFunctions()
-CALLBACKS.logger = fmi2CallbackLoggerTYPE(_logger)
-CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(byref(CALLBACKS))
+CALLBACKS = fmi2_callbacks(_logger)
 
 
 EXTRACTED = []

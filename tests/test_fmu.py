@@ -38,16 +38,14 @@ def fmu_path(tmp_path_factory) -> Path:
 # --- the subprocess harness -------------------------------------------------------------
 _PRELUDE = r'''
 import json, math, os, sys
-from ctypes import byref
 from pathlib import Path
 
 FMU, RESULT = sys.argv[1], sys.argv[2]
 assert "drillstring" not in sys.modules
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave
+from rigsim.fmi_host import fmi2_callbacks   # the master's callback set-up (fmpy only)
 assert "drillstring" not in sys.modules, "drillstring imported before the FMU"
 
 MD = read_model_description(FMU)
@@ -68,11 +66,7 @@ def _logger(env, instance, status, category, message):
     LOG.append((instance.decode(), int(status), (category or b"").decode(), message.decode()))
 
 
-CALLBACKS = fmi2CallbackFunctions()
-CALLBACKS.logger = fmi2CallbackLoggerTYPE(_logger)
-CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(byref(CALLBACKS))
+CALLBACKS = fmi2_callbacks(_logger)
 
 
 def new_slave(name="a"):

@@ -72,6 +72,7 @@ import numpy as np
 
 from .master import CoSimulationError, RigResult
 from .structure import SystemStructureError, load_system
+from .timegrid import communication_steps
 from .validation import resolve_parameters, validate
 
 __all__ = ["EcosError", "ecos_environment", "needs_python_preload", "ecos_executable", "libtbb_path", "libpython_path",
@@ -359,10 +360,7 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
     import time as _time
 
     path = Path(path).resolve()
-    n_steps = int(round((t_end - t_start) / step))
-    if n_steps < 1 or abs(t_start + n_steps * step - t_end) > 1e-9 * max(1.0, abs(t_end)):
-        raise ValueError(f"t_end - t_start = {t_end - t_start:g} s must be a positive multiple "
-                         f"of the communication step {step:g} s")
+    n_steps = communication_steps(t_start, t_end, step)
     if mode == "cli" and n_steps < 10:
         raise ValueError(f"{n_steps} steps: the ecos command line needs at least 10 "
                          f"(its progress report divides by steps/10)")

@@ -25,7 +25,7 @@ import ctypes
 import math
 import time as _time
 from collections import deque
-from ctypes import POINTER, byref, c_double, c_int, c_uint
+from ctypes import POINTER, c_double, c_int, c_uint
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,8 +33,10 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .algorithms import make_coupling
+from .fmi_host import fmi2_callbacks
 from .observers import ProgressBar, Recorder
 from .structure import ParameterValue, SystemStructure, SystemStructureError, parse_value
+from .timegrid import communication_steps
 
 __all__ = ["Master", "RigResult", "CoSimulationError", "STATUS"]
 
@@ -282,21 +284,11 @@ class Master:
 
     def _instantiate(self, t0, t_end):
         from fmpy import extract
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy import calloc, free
+        from fmpy.fmi2 import FMU2Slave
 
         self._by_name = {}
         self._orphan_log = deque(maxlen=200)
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(self._logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(cb))  # formats the C varargs of the message
-        except Exception:  # pragma: no cover - fmpy without its logging proxy
-            pass
+        cb = fmi2_callbacks(self._logger)
         self._callbacks = cb
 
         order = self.coupling.order([c.name for c in self.system.components])
@@ -498,10 +490,7 @@ class Master:
         t0 = self._t0
         t_end = self._t_end if t_end is None else float(t_end)
         h = self.step_size
-        n_steps = int(round((t_end - t0) / h))
-        if n_steps < 1 or abs(t0 + n_steps * h - t_end) > 1e-9 * max(1.0, abs(t_end)):
-            raise ValueError(f"t_end - t_start = {t_end - t0:g} s must be a positive multiple "
-                             f"of the communication step {h:g} s")
+        n_steps = communication_steps(t0, t_end, h)
         record_every = int(record_every)
         if record_every < 1:
             raise ValueError(f"record_every = {record_every}: must be >= 1")
