@@ -27,16 +27,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernel, step_args
+from .layout import StateLayout, state_layout
 from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_fill_steady, buffer_grow,
                            buffer_push_counted, hint_allocate)
 from ._jit import JIT_ENABLED
-from .model import modal_basis, steady_state
+from .model import hanging_weight, modal_basis, steady_state
 from .params import DrillStringParams, ParameterError
 from .signals import INPUTS, OUTPUTS
 
-__all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_BUFFER_GROWTH"]
+__all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_BUFFER_GROWTH",
+           "HANG_TOLERANCE", "HANG_MAX_ITERATIONS"]
 
 MAX_BUFFER_GROWTH = 16
+
+# the hanging string's static equilibrium (Simulator._hang): Newton until the largest
+# residual (modal accelerations) is at most HANG_TOLERANCE times the
+# largest at the initial guess (at least 1), in at most HANG_MAX_ITERATIONS iterations
+HANG_TOLERANCE, HANG_MAX_ITERATIONS = 1e-12, 20
 
 # bounds of the step inputs (sanity limits of a rig, not physics): |omega_top| (rad/s),
 # |top_drive_torque| (N m), |block_velocity| (m/s); the hook load lies in [-M g, 2 M g]
@@ -101,11 +108,13 @@ class Simulator:
         self.basis = modal_basis(params)
         self.steady = steady_state(params, self.basis)
         self.model = kernel.pack_model(self.basis, self.steady, params)
-        nx, nt = self.basis.n_axial, self.model.psi.shape[0]
-        self._n = 1 + nx + nt
-        self._nx, self._nt = nx, nt
-        self._nt_elastic = self.basis.n_torsional
         self.torque_mode = params.top_drive.mode == "torque"
+        self.layout = state_layout(self.basis.n_axial, self.basis.n_torsional, self.torque_mode)
+        nx, nt = self.layout.n_axial, self.layout.n_torsional_coordinates
+        assert nt == self.model.psi.shape[0], (nt, self.model.psi.shape)
+        self._n = self.layout.n
+        self._nx, self._nt = nx, nt
+        self._nt_elastic = self.layout.n_torsional
         self.block_mode = params.hoisting.mode == "block_velocity"
         self.time_step = params.simulation.time_step
         # response of the modal speeds to a unit jump of the surface speed (speed mode): the
@@ -114,7 +123,7 @@ class Simulator:
         m2_inv_psi = np.linalg.solve(self.basis.M2, self.basis.psi_bit)
         self._top_projection = m2_inv_psi / (self.basis.psi_bit @ m2_inv_psi)
         self._initial_capacity = int(buffer_capacity(params.simulation.max_delay, self.time_step))
-        self._work = kernel.work_allocate(2 * self._n + 1, nx, nt)
+        self._work = kernel.work_allocate(self.layout.size, nx, nt)
         self._info = np.zeros(len(kernel.INFO_FIELDS))
         self._failed = ""
         self._nominal = self._nominal_of(self.steady)
@@ -126,7 +135,7 @@ class Simulator:
                               ("hook_load", "N", self._hook_low, self._hook_high),
                               ("top_drive_torque", "N.m", -TORQUE_LIMIT, TORQUE_LIMIT),
                               ("block_velocity", "m/s", -BLOCK_SPEED_LIMIT, BLOCK_SPEED_LIMIT))
-        self._jump_start = self._n + 1 + nx          # first torsional modal speed in z
+        self._jump_start = self.layout.torsional_speeds.start   # first torsional modal speed in z
         self._out = np.zeros(len(OUTPUTS))          # outputs of the last step_to (OUTPUTS order)
         self._progress = np.zeros(2, dtype=np.int64)
         self._run_intervals = None
@@ -170,16 +179,16 @@ class Simulator:
     def hanging_weight(self) -> float:
         """Hook load of the string hanging at rest off bottom: M g less the steady mud drag
         that the rigid-body equation holds (Eq. 48, MODEL_NOTES); no buoyancy in the model (N)."""
-        return float(self.basis.mass * self.params.material.gravity - self.steady.mud_force)
+        return hanging_weight(self.params, self.basis, self.steady)
 
     # --- construction of the initial state ---------------------------------------------
     def _reset_state(self) -> None:
-        n, nx = self._n, self._nx
-        self.z = np.zeros(2 * n + 1)
+        lay = self.layout
+        self.z = np.zeros(lay.size)
         if self.torque_mode:
-            self.z[2 * n - 1] = self.steady.omega          # the top drive turns at Omega
+            self.z[lay.top_speed] = self.steady.omega          # the top drive turns at Omega
         if self.block_mode:
-            self.z[2 * n] = self.steady.hook_load / self.params.hoisting.line_stiffness
+            self.z[lay.line_stretch] = self.steady.hook_load / self.params.hoisting.line_stiffness
         self.theta = np.zeros(1)
         self._time = np.zeros(1)
         self._omega_prev = np.array([self.steady.omega])
@@ -193,8 +202,8 @@ class Simulator:
             # bit speed changed by Omega * perturbation at t = 0, along the elastic torsional shapes
             psi_bit = self.basis.psi_bit
             kick = p.bit_speed_perturbation * self.steady.omega
-            self.z[n + 1 + nx:n + 1 + nx + self._nt_elastic] += kick * psi_bit / (psi_bit @ psi_bit)
-        self.z[n] += p.bit_velocity_perturbation
+            self.z[lay.torsional_speeds] += kick * psi_bit / (psi_bit @ psi_bit)
+        self.z[lay.drift_speed] += p.bit_velocity_perturbation
         self._fill_history(bottom_offset)
 
     def _fill_history(self, bottom_offset: float) -> None:
@@ -214,8 +223,7 @@ class Simulator:
                             i[kernel.I_BIT_SPEED], i[kernel.I_BOTTOM_POS], i[kernel.I_BOTTOM_VEL])
 
     def _bit_angle_now(self) -> float:
-        n, nx = self._n, self._nx
-        return float(self.theta[0] * (not self.torque_mode) + self.model.psi_bit @ self.z[1 + nx:n])
+        return float(self.theta[0] * (not self.torque_mode) + self.model.psi_bit @ self.z[self.layout.torsional_all])
 
     def _hang(self) -> float:
         """Static equilibrium of the string hanging off bottom at rest; returns the bit position.
@@ -227,12 +235,16 @@ class Simulator:
         kernel's own equations with zero accelerations (Newton on finite differences of
         :func:`drillstring.kernel.rhs`, so the equilibrium is exactly the model's).
         """
-        n, nx, nte = self._n, self._nx, self._nt_elastic
-        self.z[n] = -self.steady.penetration_rate
+        lay = self.layout
+        self.z[lay.drift_speed] = -self.steady.penetration_rate
         if self.torque_mode:
-            self.z[2 * n - 1] = 0.0
-        unknowns = list(range(1, 1 + nx + nte)) + ([2 * n] if self.block_mode else [])
-        residual_rows = [n + k for k in unknowns[:nx + nte]] + ([n] if self.block_mode else [])
+            self.z[lay.top_speed] = 0.0
+        elastic = lay.elastic
+        unknowns = list(range(elastic.start, elastic.stop)) + ([lay.line_stretch] if self.block_mode else [])
+        # the accelerations of the elastic coordinates (and of the rigid body, which the
+        # line's stretch holds in block_velocity mode)
+        residual_rows = [lay.speed(k) for k in unknowns[:elastic.stop - elastic.start]] \
+            + ([lay.drift_speed] if self.block_mode else [])
         # a far bottom while solving: the bit is off bottom
         self._history_far_below()
         dz = np.zeros_like(self.z)
@@ -242,16 +254,31 @@ class Simulator:
                        dz, self._info, self._work[5])
             return dz[residual_rows].copy()
 
-        for _ in range(4):
-            r0 = residual(self.z)
+        r0 = residual(self.z)
+        size = float(np.max(np.abs(r0), initial=0.0))
+        tolerance = HANG_TOLERANCE * max(1.0, size)
+        iterations = 0
+        while not size <= tolerance:          # NaN does not converge either
+            if iterations == HANG_MAX_ITERATIONS:
+                raise SimulationError(
+                    f"the hanging string's static equilibrium (hoisting.initial_clearance = "
+                    f"{self.params.hoisting.initial_clearance:g} m) did not converge: largest residual "
+                    f"{size:.3g} after {iterations} Newton iterations (tolerance {tolerance:.3g})")
             jac = np.zeros((len(unknowns), len(unknowns)))
             for c, j in enumerate(unknowns):
                 step = 1e-6 * max(1.0, abs(self.z[j]))
                 zp = self.z.copy()
                 zp[j] += step
                 jac[:, c] = (residual(zp) - r0) / step
-            self.z[unknowns] -= np.linalg.solve(jac, r0)
-        residual(self.z)
+            try:
+                self.z[unknowns] -= np.linalg.solve(jac, r0)
+            except np.linalg.LinAlgError:
+                raise SimulationError(f"the hanging string's static equilibrium: singular Jacobian after "
+                                      f"{iterations} Newton iterations, largest residual {size:.3g}") from None
+            iterations += 1
+            r0 = residual(self.z)
+            size = float(np.max(np.abs(r0)))
+        self._hang_iterations, self._hang_residual = iterations, size
         return float(self._info[kernel.I_BIT_POS])
 
     def _history_far_below(self) -> None:
@@ -372,6 +399,8 @@ class Simulator:
         ValueError, SimulationError
             as :meth:`step`.
         """
+        if not (-math.inf < t_end < math.inf and -math.inf < start_time < math.inf):
+            self._refuse_times(t_end, start_time, dt, omega_top, hook_load, top_drive_torque, block_velocity)
         self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
         return self._out.tolist()
 
@@ -392,6 +421,8 @@ class Simulator:
                    block_velocity: float, start_time: float = 0.0) -> None:
         """:meth:`step_to` without the returned list: the outputs are in the array given to
         :meth:`bind_outputs` (signals.OUTPUTS order, flags as 0.0 / 1.0)."""
+        if not (-math.inf < t_end < math.inf and -math.inf < start_time < math.inf):
+            self._refuse_times(t_end, start_time, dt, omega_top, hook_load, top_drive_torque, block_velocity)
         self._step_held(dt, t_end, start_time, omega_top, hook_load, top_drive_torque, block_velocity)
 
     def fast_step(self) -> tuple[int, int]:
@@ -412,8 +443,14 @@ class Simulator:
     def finish_step(self, status: int, done: int, length: float) -> None:
         """Finish a step that :meth:`fast_step`'s C function stopped early (its result:
         the kernel's status, internal steps done, step length): grow the history and go
-        on, or raise SimulationError."""
-        self._finish(int(status), int(done), float(length))
+        on, or raise SimulationError (ValueError, nothing changed, for a result no step gives)."""
+        status, done, length = int(status), int(done), float(length)
+        if not (0.0 < length < math.inf and 0 < status < len(kernel.STATUS_TEXT)
+                and 0 <= done <= kernel.substeps(length, self.time_step)):
+            raise ValueError(f"finish_step(status={status}, done={done}, length={length!r}): not the result of "
+                             f"a step the compiled step stopped early (status 1..{len(kernel.STATUS_TEXT) - 1}, "
+                             f"0 <= done <= the step's internal steps, length a finite number > 0 s)")
+        self._finish(status, done, length)
 
     def _step_held(self, dt, t_end, start_time, w, hl, tq, bv) -> None:
         """The step of :meth:`step` and :meth:`step_to`: the checks (one chained comparison,
@@ -425,6 +462,14 @@ class Simulator:
         status, done, length = self._step_compiled(*self._step_args, dt, t_end, start_time, w, hl, tq, bv)
         if status != kernel.STATUS_OK:
             self._finish(status, done, length)
+
+    def _refuse_times(self, t_end, start_time, dt, w, hl, tq, bv) -> None:
+        """Raise for a step_to / advance_to whose end time or origin is not a finite number
+        (with every other problem of its arguments named too)."""
+        problems = [f"{name} = {value!r} s: must be a finite number" for name, value in
+                    (("t_end", t_end), ("start_time", start_time))
+                    if not (isinstance(value, (int, float)) and math.isfinite(value))]
+        raise ValueError("; ".join(problems + self.check_inputs(w, hl, dt, tq, bv)))
 
     def _refuse(self, dt, w, hl, tq, bv) -> None:
         """Raise for bad step inputs (all of them named) or a simulation that failed earlier."""
@@ -474,15 +519,38 @@ class Simulator:
         """``step(lengths[k], ...)`` for every k with the same inputs, in one compiled loop;
         the kernel's info vector after interval k goes to ``record[k + 1]`` (rows of
         ``kernel.INFO_FIELDS``).  The same steps, arithmetic and errors as the calls of
-        :meth:`step` (the first interval goes through it: checks, surface-speed jump)."""
+        :meth:`step` (the first interval goes through it: checks, surface-speed jump).
+
+        Every argument is checked before anything moves: a bad length (any interval), a
+        bad input, a ``record`` of the wrong shape or type, or a simulation that failed
+        earlier raise (ValueError, TypeError, SimulationError) with the state unchanged.
+        """
         lengths = np.ascontiguousarray(lengths, dtype=np.float64)
+        if lengths.ndim != 1:
+            raise ValueError(f"lengths: expected a 1-d sequence of interval lengths, got shape {lengths.shape}")
         if len(lengths) == 0:
             return
-        self.step(float(lengths[0]), omega_top, hook_load, top_drive_torque, block_velocity)
-        record[1] = self._info
-        bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths) if not (0.0 < v < math.inf)]
+        bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
         if bad:
             raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(bad[:5]))
+        rows = (len(lengths) + 1, len(kernel.INFO_FIELDS))
+        if not (isinstance(record, np.ndarray) and record.dtype == np.float64 and record.ndim == 2
+                and record.shape[0] >= rows[0] and record.shape[1] == rows[1] and record.flags.c_contiguous
+                and record.flags.writeable):
+            shape = getattr(record, "shape", None)
+            raise ValueError(f"record: expected a writable C-contiguous float64 array of at least {rows[0]} rows "
+                             f"and {rows[1]} columns (kernel.INFO_FIELDS), got "
+                             f"{getattr(record, 'dtype', type(record).__name__)} {shape}")
+        nom = self._nominal
+        held = tuple(float(nom[i] if v is None else v)     # as step() reads them
+                     for i, v in enumerate((omega_top, hook_load, top_drive_torque, block_velocity)))
+        problems = self.check_inputs(held[0], held[1], float(lengths[0]), held[2], held[3])
+        if problems:
+            raise ValueError("; ".join(problems))
+        if self._failed:
+            raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
+        self.step(float(lengths[0]), omega_top, hook_load, top_drive_torque, block_velocity)
+        record[1] = self._info
         if not self._run_intervals:
             self._run_intervals = _compiled_entry(kernel.advance_intervals, (
                 self.z, self.theta, self._time, lengths, 1, self._u, self.model, self.times, self.values,
@@ -507,6 +575,13 @@ class Simulator:
     def _fail(self, reason: str) -> None:
         self._failed = reason
         raise SimulationError(reason)
+
+    @property
+    def info(self) -> np.ndarray:
+        """The kernel's info vector at the current time (a copy; ``kernel.INFO_FIELDS``
+        order: bit speed, WOB, TOB, depth of cut, delay, ...): what :func:`simulate`
+        records after each interval, the outputs among its entries."""
+        return self._info.copy()
 
     def outputs(self) -> dict:
         """Output values (signals.OUTPUTS names) at the current time."""
@@ -626,7 +701,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
     times = np.linspace(0.0, n_out * output_interval, n_out + 1)
     lengths = np.diff(times)
     record = np.empty((n_out + 1, len(kernel.INFO_FIELDS)))
-    record[0] = sim._info
+    record[0] = sim.info
     sources = (omega_top, hook_load, top_drive_torque, block_velocity)
     bar = None
     if progress:
@@ -653,7 +728,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
         for k in range(n_out):
             t = times[k]
             sim.step(lengths[k], *(value(source, t) for source in sources))
-            record[k + 1] = sim._info
+            record[k + 1] = sim.info
             if bar is not None:
                 bar.update(1)
     if bar is not None:
