@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
-from value_ranges import ValueRange   # the check and its message, shared with rig_control
+from .fields import Field, Group, group   # the schema's declaration types
 
 __all__ = ["Field", "Group", "SCHEMA", "FIELDS", "DrillStringParams", "ParameterError", "CASE_TABLES"]
 
@@ -36,51 +36,7 @@ class ParameterError(ValueError):
         super().__init__(f"{len(self.problems)} invalid drill-string parameter(s):\n  - {lines}")
 
 
-@dataclass(frozen=True)
-class Field(ValueRange):
-    """One parameter: name inside its group, SI unit, default and allowed range.
-
-    ``low``/``high`` bound the value (``None``: unbounded); ``low_open``/``high_open``
-    exclude the bound itself.  ``kind`` is ``float``, ``int``, ``bool`` or ``str``; a
-    ``str`` field takes one of its ``choices`` (a mode switch).
-    ``structural`` fields change the size of the model (fixed in the FMU).
-    """
-
-    name: str
-    unit: str
-    default: Any
-    description: str
-    provenance: str
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-    kind: type = float
-    structural: bool = False
-    group: str = ""
-    choices: tuple[str, ...] = ()
-
-    @property
-    def path(self) -> str:
-        return f"{self.group}.{self.name}"
-
-    def check(self, value: Any) -> str | None:
-        """Return a problem message for ``value`` (naming the parameter, the value, its
-        unit and the allowed range), or None when it is allowed."""
-        return self.value_problem(self.path, value)
-
-
-@dataclass(frozen=True)
-class Group:
-    name: str
-    description: str
-    fields: tuple[Field, ...]
-
-
-def _group(name: str, description: str, *fields: Field) -> Group:
-    return Group(name, description, tuple(Field(**{**f.__dict__, "group": name}) for f in fields))
-
-
+_group = group
 F = Field
 POS = dict(low=0.0, low_open=True)
 NONNEG = dict(low=0.0)
@@ -270,9 +226,7 @@ GROUPS: dict[str, Group] = {g.name: g for g in SCHEMA}
 # groups, since every SCHEMA field is a scalar FMI parameter and these hold lists
 CASE_TABLES = ("well", "string")
 
-from . import well as _well  # noqa: E402  (its declarations use Field and _group above)
-
-_well._init()
+from . import well as _well  # noqa: E402  (the case tables' own schema; it imports only .fields)
 
 
 def _coerce(field: Field, value: Any) -> Any:

@@ -47,7 +47,8 @@ is issue 13 point 5).  The fields of a row are still declared once, as
 (:data:`WELL_SCHEMA`), and checked by the same :class:`value_ranges.ValueRange` code;
 each message names the row, e.g. ``string.components[1].inner_diameter``.
 
-Plain Python (no numpy): it is imported by :mod:`drillstring.params`.
+Plain Python (no numpy): it is imported by :mod:`drillstring.params` and imports only
+:mod:`drillstring.fields` and :mod:`drillstring.sections` of the package.
 """
 from __future__ import annotations
 
@@ -55,6 +56,7 @@ import difflib
 from dataclasses import dataclass, fields as dc_fields
 from typing import Any, Mapping
 
+from .fields import Field, group   # the schema's declaration types (shared with drillstring.params)
 from .sections import annulus_area, polar_moment
 
 __all__ = ["REQUIRED", "WELL_SCHEMA", "WELL_FIELDS", "SurveyStation", "Component", "Well", "DrillString",
@@ -75,8 +77,7 @@ LENGTH_TOLERANCE = 1e-6
 
 
 def _declare():
-    # import here: params imports this module (its Field is the schema's one declaration type)
-    from .params import Field as F, _group
+    F, _group = Field, group
 
     POS = dict(low=0.0, low_open=True)
     NONNEG = dict(low=0.0)
@@ -149,7 +150,7 @@ def _declare():
     )
 
 
-WELL_SCHEMA = None          # filled by _init() once params.Field exists (see the module's end)
+WELL_SCHEMA = None          # filled by _init() at the module's end
 WELL_FIELDS: dict = {}
 
 
@@ -542,3 +543,6 @@ def _init() -> None:
     WELL_SCHEMA = _declare()
     WELL_SCHEMA_BY_GROUP.update({g.name: g for g in WELL_SCHEMA})
     WELL_FIELDS.update({f.path: f for g in WELL_SCHEMA for f in g.fields})
+
+
+_init()

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .outputs import save_plot, write_severity
+
 __all__ = ["main", "parse_range", "run_demo", "build_parser"]
 
 EXIT_USAGE = 2
@@ -170,25 +172,10 @@ def cmd_chart(args) -> int:
     chart.to_json(out / "chart.json")
     written = ["chart.csv", "boundary.csv", "chart.json"]
     if not args.no_plot:
-        _save_plot(out, "chart.png", written, "plotting", "plot_chart", chart)
+        save_plot(out, "chart.png", written, "plotting", "plot_chart", chart)
     print(chart.summary())
     print(f"wrote {', '.join(written)} in {out.resolve()} ({chart.elapsed:.1f} s)")
     return 0
-
-
-def _save_plot(out: Path, name: str, written: list, module: str, function: str, result) -> None:
-    """``out/name`` from ``drillstring_stability.<module>.<function>(result)``, added to
-    ``written``; without matplotlib a warning instead (the data files are written)."""
-    import importlib
-
-    try:
-        from .plotting import save_figure
-
-        plot = getattr(importlib.import_module(f".{module}", __package__), function)
-        save_figure(plot(result), out / name)
-        written.append(name)
-    except ImportError as exc:
-        print(f"warning: no {name} (matplotlib missing: {exc})", file=sys.stderr)
 
 
 def _backend(args):
@@ -236,17 +223,6 @@ def cmd_severity(args) -> int:
     return 0
 
 
-def write_severity(smap, out: Path, plot: bool = True) -> list[str]:
-    """severity.csv, severity.json and (with matplotlib) severity.png in ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    smap.to_csv(out / "severity.csv")
-    smap.to_json(out / "severity.json")
-    written = ["severity.csv", "severity.json", "results.jsonl"]
-    if plot:
-        _save_plot(out, "severity.png", written, "severity_plot", "plot_severity", smap)
-    return written
-
-
 def cmd_sweep(args) -> int:
     from .sweep import SpecError, load_spec, run_sweep
     try:
@@ -268,7 +244,7 @@ def cmd_sweep(args) -> int:
     result.to_csv(out / "sweep.csv")
     result.to_json(out / "sweep.json")
     written = ["sweep.csv", "sweep.json", "results.jsonl"]
-    _save_plot(out, "sweep.png", written, "severity_plot", "plot_sweep", result)
+    save_plot(out, "sweep.png", written, "severity_plot", "plot_sweep", result)
     print(result.summary())
     m = result.meta
     print(f"wrote {', '.join(written)} in {out.resolve()} ({result.elapsed:.1f} s; "
@@ -313,7 +289,7 @@ def cmd_torque_drag(args) -> int:
     result.to_csv(out / "torque_drag.csv")
     written = ["torque_drag.json", "torque_drag.csv"]
     if not args.no_plot:
-        _save_plot(out, "torque_drag.png", written, "torque_drag_plot", "plot_torque_drag", result)
+        save_plot(out, "torque_drag.png", written, "torque_drag_plot", "plot_torque_drag", result)
     print(result.summary())
     print(f"wrote {', '.join(written)} in {out.resolve()}")
     return 0

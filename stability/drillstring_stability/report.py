@@ -479,7 +479,7 @@ def build_severity_report(out: str | Path = "severity_report", grid: int | None 
     processes or Dask).  Also writes severity.csv/json/png and results.jsonl (a rerun
     resumes from it).
     """
-    from .cli import write_severity
+    from .outputs import write_severity
     from .severity import RunSettings, severity_map
 
     t0 = time.perf_counter()

@@ -1,0 +1,72 @@
+"""The packages' own import graphs have no circle (module-level and function-level
+imports alike): a module that imports another imports nothing that imports it back."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = {"drillstring": ROOT / "fmu_src" / "drillstring",
+            "drillstring_stability": ROOT / "stability" / "drillstring_stability",
+            "fmi_plumbing": ROOT / "fmu_src" / "fmi_plumbing",
+            "rig_control": ROOT / "fmu_src" / "rig_control",
+            "rigsim": ROOT / "fmu_src" / "rigsim"}
+
+
+def _graph(package: str, folder: Path) -> dict[str, set[str]]:
+    modules = {p.stem for p in folder.glob("*.py") if p.stem not in ("__init__", "__main__")}
+    graph = {m: set() for m in modules}
+    for m in modules:
+        tree = ast.parse((folder / f"{m}.py").read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                if node.level == 1 and node.module:                      # from .x import y
+                    target = node.module.split(".")[0]
+                elif node.level == 0 and node.module and node.module.startswith(package + "."):
+                    target = node.module.split(".")[1]                   # from package.x import y
+                elif node.level == 1 and node.module is None:            # from . import x, y
+                    graph[m] |= {a.name for a in node.names if a.name in modules}
+                    continue
+                else:
+                    continue
+                if target in modules and target != m:
+                    graph[m].add(target)
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state, stack = {}, []
+
+    def visit(m):
+        state[m] = "open"
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == "open":
+                return stack[stack.index(n):] + [n]
+            if n not in state:
+                found = visit(n)
+                if found:
+                    return found
+        state[m] = "done"
+        stack.pop()
+        return None
+
+    for m in sorted(graph):
+        if m not in state:
+            found = visit(m)
+            if found:
+                return found
+    return None
+
+
+@pytest.mark.parametrize("package", sorted(PACKAGES))
+def test_no_import_circle(package):
+    graph = _graph(package, PACKAGES[package])
+    assert _cycle(graph) is None, " -> ".join(_cycle(graph))
+
+
+def test_the_check_finds_a_circle():
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
