@@ -62,7 +62,7 @@ def _forget(stems) -> None:
         del sys.modules[name]
 
 
-def build_one(law: str, dest_dir: Path, src: Path = SRC) -> Path:
+def build_one(law: str, dest_dir: Path, src: Path = SRC, libs=False) -> Path:
     """Build and validate one controller FMU; returns its path."""
     from fmpy.validation import validate_fmu
     from pythonfmu import FmuBuilder
@@ -95,7 +95,8 @@ def build_one(law: str, dest_dir: Path, src: Path = SRC) -> Path:
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))
             _forget(ALL_FMUS[k][0] for k in ALL_FMUS)
-    libs = native.compile_native(lambda *a: None)
+    if libs is False:                    # not given: compile (or reuse) it here, silently
+        libs = native.compile_native(lambda *a: None)
     if libs is not None:
         native.install_native(dest, libs, packages=NATIVE_PACKAGES.get(law, ()))
     problems = validate_fmu(str(dest))
@@ -107,12 +108,12 @@ def build_one(law: str, dest_dir: Path, src: Path = SRC) -> Path:
 def build(laws=None, dest_dir: Path = DEST, quiet: bool = False) -> list[Path]:
     """Build the FMUs of ``laws`` (default: all) into ``dest_dir``."""
     out = []
-    if native.compile_native(lambda *a: None) is None and not quiet:
-        native.compile_native()          # says, in one line, why pythonfmu's library stays
+    # the native layer, once for all (without a compiler: one line saying so, unless quiet)
+    libs = native.compile_native((lambda *a: None) if quiet else print)
     for law in laws or ALL_FMUS:
         if law not in ALL_FMUS:
             raise SystemExit(f"unknown law {law!r}; known: {', '.join(ALL_FMUS)}")
-        path = build_one(law, dest_dir)
+        path = build_one(law, dest_dir, libs=libs)
         if not quiet:
             print(f"{path}: validated (fmpy): no problems", flush=True)
         out.append(path)

@@ -26,7 +26,6 @@ import stat
 import struct
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -128,12 +127,13 @@ def fmu_needs_preload(lib) -> bool:
 
 
 def libpython_path() -> Path | None:
-    """The shared libpython of this interpreter (LIBDIR/INSTSONAME), or None."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    for name in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")):
-        if name and ".so" in name and (Path(libdir) / name).is_file():
-            return Path(libdir) / name
-    return None
+    """The shared libpython of this interpreter (rigsim.ecos.libpython_path), or None."""
+    from rigsim.ecos import EcosError, libpython_path as shared_libpython
+
+    try:
+        return shared_libpython()
+    except EcosError:
+        return None
 
 
 def host_env(native: bool) -> dict:

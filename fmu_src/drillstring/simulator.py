@@ -47,7 +47,7 @@ HANG_TOLERANCE, HANG_MAX_ITERATIONS = 1e-12, 20
 
 # bounds of the step inputs (sanity limits of a rig, not physics): |omega_top| (rad/s),
 # |top_drive_torque| (N m), |block_velocity| (m/s); the hook load lies in [-M g, 2 M g]
-OMEGA_LIMIT, TORQUE_LIMIT, BLOCK_SPEED_LIMIT = 1000.0, 1e7, 10.0
+OMEGA_LIMIT, TORQUE_LIMIT, BLOCK_SPEED_LIMIT = step_args.INPUT_LIMITS   # rad/s, N.m, m/s (the C step's too)
 
 # (output name, entry of the kernel's info vector, True for a flag), signals.OUTPUTS order
 _INFO_OF = {"bit_speed": kernel.I_BIT_SPEED, "bit_velocity": kernel.I_BIT_VEL, "wob": kernel.I_WOB,
@@ -147,6 +147,9 @@ class Simulator:
         self._advance = _compiled_entry(kernel.advance, (self.z, self.theta, 0.0, self.time_step, 1, self._u,
                                                          self.model, self.times, self.values, self.meta,
                                                          self.hint, self._info, self._work), self._model_type)
+        # the compiled step's constants and its table of array addresses (refilled by _bind)
+        self._step_params = np.array([self.time_step, self._hook_low, self._hook_high])
+        self._step_table = None
         self._bind()
         self._step_compiled = _compiled_entry(step_args.step_bound, self._step_args + (1e-3, math.nan, 0.0, 0.0,
                                                                                         0.0, 0.0, 0.0))
@@ -160,9 +163,6 @@ class Simulator:
         self._bound_arrays = (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u,
                               *self.model, self.times, self.values, self.meta, self.hint, self._info, self._work,
                               _OUTPUT_INDEX_ARRAY, self._out)
-        if getattr(self, "_step_params", None) is None:
-            self._step_params = np.array([self.time_step, self._hook_low, self._hook_high])
-            self._step_table = None
         self._step_table = step_args.address_table(self._bound_arrays, self._jump_start, self._step_params,
                                                    self._step_table)
         self._step_args = (self._step_table,)   # drillstring.step_args.step_bound

@@ -593,16 +593,9 @@ class PlumbedSlave(Fmi2Slave):
             self._error(f"doStep refused: {exc}", Fmi2Status.discard)
             return DISCARD
         except StepFailed as exc:
-            self._refused = True
-            self._failure = str(exc)
-            self._update_flags()
-            self._error(f"doStep from t = {current_time!r} s failed: {exc}")
-            return DISCARD
+            return self._step_failed(str(exc), f"doStep from t = {current_time!r} s failed: {exc}")
         except Exception:  # noqa: BLE001
-            self._refused = True
-            self._failure = "unexpected error in doStep (see the log)"
-            self._update_flags()
-            return self._crash("fmi2DoStep")
+            return self._step_failed("unexpected error in doStep (see the log)")
 
     def fmi2_finish_step(self, current_time, step_size, status, done, length) -> int:
         """A doStep the native layer's C step (:meth:`native_step`) stopped early: finish
@@ -613,16 +606,21 @@ class PlumbedSlave(Fmi2Slave):
             self._refused = False
             return OK
         except StepFailed as exc:
-            self._refused = True
-            self._failure = str(exc)
-            self._update_flags()
-            self._error(f"doStep from t = {current_time!r} s failed: {exc}")
-            return DISCARD
+            return self._step_failed(str(exc), f"doStep from t = {current_time!r} s failed: {exc}")
         except Exception:  # noqa: BLE001
-            self._refused = True
-            self._failure = "unexpected error in doStep (see the log)"
-            self._update_flags()
+            return self._step_failed("unexpected error in doStep (see the log)")
+
+    def _step_failed(self, failure: str, message: str | None = None) -> int:
+        """A step the model cannot do nor go on from: further steps are refused (the
+        native layer's C step too) until a state is restored or the FMU reset.  Logs
+        ``message`` (fmi2Discard), or, without one, the exception being handled (fmi2Error)."""
+        self._refused = True
+        self._failure = failure
+        self._update_flags()
+        if message is None:
             return self._crash("fmi2DoStep")
+        self._error(message)
+        return DISCARD
 
     def _refuse_step(self, current_time, step_size) -> int:
         """Log why a doStep cannot run (the checks of the hot path, one by one): fmi2Error

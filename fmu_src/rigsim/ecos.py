@@ -105,7 +105,7 @@ def libpython_path() -> Path:
     """The shared libpython of this interpreter (preloaded for Python FMUs in the CLI)."""
     libdir = sysconfig.get_config_var("LIBDIR") or ""
     for name in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")):
-        if name and (Path(libdir) / name).exists():
+        if name and ".so" in name and (Path(libdir) / name).is_file():   # not a static libpython.a
             return Path(libdir) / name
     raise EcosError("this Python has no shared libpython (built without --enable-shared): "
                     "Python FMUs cannot run in the ecos command line")
