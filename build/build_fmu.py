@@ -4,6 +4,12 @@
     python build/build_fmu.py                 # -> ./drillstring.fmu
     python build/build_fmu.py --dest out.fmu  # elsewhere
     python build/build_fmu.py --measure       # also time a first instantiation
+    python build/build_fmu.py --params examples/cases/well_a.toml   # -> out/fmu/drillstring_well_a.fmu
+
+``--params CASE.toml`` builds an FMU whose defaults are that case file (a real well's
+string, or any parameter file): it is bundled as ``resources/drillstring_case.toml`` and
+its values become the parameters' start values (the ``case`` String parameter stays empty,
+so an SSP of that well binds no String).  Bad files are refused with every problem named.
 
 Steps:
 
@@ -53,6 +59,7 @@ REQUIREMENTS = Path(__file__).resolve().with_name("fmu_requirements.txt")
 DOC = ROOT / "docs" / "fmu.md"
 DEST = ROOT / "drillstring.fmu"
 BUILD_INFO_NAME = "drillstring_fmu_build.json"  # same name as in the slave
+CASE_NAME = "drillstring_case.toml"             # the built-in case (same name as in the slave)
 CACHE_SUFFIXES = (".nbi", ".nbc")
 #: packages beyond the standard library the FMU imports (their folders go into
 #: resources/python_runtime.txt for hosts without Python)
@@ -152,6 +159,26 @@ def sources() -> list[Path]:
     return [p for p in files if p.is_file()]
 
 
+def case_dest(case: Path) -> Path:
+    """Where ``--params CASE.toml`` puts its FMU by default."""
+    return ROOT / "out" / "fmu" / f"drillstring_{Path(case).stem}.fmu"
+
+
+def check_case(case: Path) -> None:
+    """Refuse a case file that does not load, naming every problem (exit 2)."""
+    sys.path.insert(0, str(PACKAGE.parent))
+    try:
+        from drillstring import DrillStringParams, ParameterError
+        try:
+            DrillStringParams.from_toml(case)
+        except ParameterError as exc:
+            raise SystemExit(f"build_fmu.py: error: --params {case}: {exc}") from None
+        except OSError as exc:
+            raise SystemExit(f"build_fmu.py: error: --params {case}: cannot read ({exc})") from None
+    finally:
+        sys.path.remove(str(PACKAGE.parent))
+
+
 def stage_sources(stage: Path, package: Path, slave: Path) -> None:
     shutil.copytree(package, stage / "drillstring", ignore=_IGNORE)
     shutil.copytree(PLUMBING, stage / "fmi_plumbing", ignore=_IGNORE)
@@ -183,7 +210,7 @@ def numba_cache_files(stage: Path) -> list[Path]:
                   and p.suffix not in (".pyc", ".pyo") and ".tmp." not in p.name)
 
 
-def write_build_info(stage: Path, report: dict, cache_files: list[Path]) -> dict:
+def write_build_info(stage: Path, report: dict, cache_files: list[Path], case_name: str = "") -> dict:
     import numba
     import numpy
     import scipy
@@ -204,13 +231,14 @@ def write_build_info(stage: Path, report: dict, cache_files: list[Path]) -> dict
         "numba_cache_dirs": sorted({p.parent.relative_to(stage).as_posix() for p in cache_files}),
         "numba_cache_files": sorted(p.relative_to(stage).as_posix() for p in cache_files),
         "warm_up_seconds": report.get("seconds", {}),
+        "case_name": case_name,
     }
     (stage / BUILD_INFO_NAME).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
     return info
 
 
 def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_cache: bool = True,
-          keep: Path | None = None, quiet: bool = False) -> Path:
+          keep: Path | None = None, quiet: bool = False, case: Path | None = None) -> Path:
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     dest = Path(dest).resolve()
     dest.parent.mkdir(parents=True, exist_ok=True)
@@ -218,6 +246,8 @@ def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_
         stage = Path(tmp) / "resources"
         stage.mkdir()
         stage_sources(stage, Path(package), Path(slave))
+        if case is not None:
+            shutil.copy2(case, stage / CASE_NAME)
 
         t0 = time.perf_counter()
         report = warm_numba_cache(stage)
@@ -227,7 +257,7 @@ def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_
                 p.unlink()
         say(f"warm-up: {time.perf_counter() - t0:.1f} s (jit={report['jit']}), "
             f"{len(cache_files)} numba cache files")
-        info = write_build_info(stage, report, cache_files)
+        info = write_build_info(stage, report, cache_files, Path(case).stem if case is not None else "")
 
         # build in this process with the staged (warmed) package imported first, so that
         # the builder's instantiation of the slave loads the staged copy and its cache
@@ -253,7 +283,7 @@ def build(dest: Path = DEST, package: Path = PACKAGE, slave: Path = SLAVE, ship_
             project = [stage / "drillstring", stage / "fmi_plumbing", stage / "drillstring_stability",
                        stage / "value_ranges",
                        stage / "requirements.txt",
-                       stage / BUILD_INFO_NAME]
+                       stage / BUILD_INFO_NAME] + ([stage / CASE_NAME] if case is not None else [])
             FmuBuilder.build_FMU(stage / slave.name, dest=dest, project_files=project,
                                  documentation_folder=doc_dir)
         finally:
@@ -294,7 +324,10 @@ def measure(fmu: Path) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--dest", type=Path, default=DEST, help="FMU file to write (default: %(default)s)")
+    ap.add_argument("--dest", type=Path, default=None,
+                    help=f"FMU file to write (default: {DEST}; with --params: out/fmu/drillstring_<case>.fmu)")
+    ap.add_argument("--params", type=Path, default=None, metavar="CASE.toml",
+                    help="a case or parameter file: the FMU's defaults (bundled as resources/" + CASE_NAME + ")")
     ap.add_argument("--src", type=Path, default=PACKAGE,
                     help="drillstring package directory to bundle (default: %(default)s)")
     ap.add_argument("--no-numba-cache", action="store_true",
@@ -304,8 +337,13 @@ def main(argv=None) -> int:
                     help="time the first instantiation of the freshly built FMU in a new process")
     ap.add_argument("-q", "--quiet", action="store_true")
     args = ap.parse_args(argv)
-    fmu = build(args.dest, args.src, SLAVE, ship_cache=not args.no_numba_cache, keep=args.keep_stage,
-                quiet=args.quiet)
+    if args.params is not None:
+        if not args.params.is_file():
+            ap.error(f"--params {args.params}: no such file")
+        check_case(args.params)
+    dest = args.dest or (case_dest(args.params) if args.params is not None else DEST)
+    fmu = build(dest, args.src, SLAVE, ship_cache=not args.no_numba_cache, keep=args.keep_stage,
+                quiet=args.quiet, case=args.params)
     if args.measure:
         print("first use of a freshly extracted FMU (ms): "
               + ", ".join(f"{k} {1e3 * v:.1f}" for k, v in measure(fmu).items()))

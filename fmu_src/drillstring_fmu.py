@@ -4,6 +4,13 @@ The mapping of FMI variables onto :class:`drillstring.simulator.Simulator`; the 
 plumbing (life cycle, errors, state, units, modelDescription, pythonfmu work-arounds)
 is :mod:`fmi_plumbing`, bundled beside this script.
 
+* ``case`` (String parameter): a real-well case, the TOML text of a case file or its path
+  (``[well]``, ``[[string.components]]`` and any other groups); its values take the place
+  of the parameters' start values, and every parameter set on this FMU to another value
+  than its start wins over the case.  Empty (the start): the FMU's built-in case, which
+  is none for ``drillstring.fmu`` (the paper's string) and the case file of an FMU built
+  with ``build/build_fmu.py --params CASE.toml`` (``resources/drillstring_case.toml``: its
+  values are then the parameters' start values, so an SSP of that well binds no String);
 * every parameter of :data:`drillstring.params.SCHEMA` is an FMI parameter named by its
   dotted schema path (``mud.k_f``; the mode switches, fields of kind str with choices,
   e.g. ``top_drive.mode``, are Integer codes: index in the field's choices), variability ``fixed``: the modal reference and the steady state
@@ -35,6 +42,7 @@ from fmi_plumbing.numba_cache import prepare_bundled_numba_cache  # noqa: E402
 _HERE = os.path.dirname(os.path.abspath(__file__))
 BUILD_INFO_NAME = "drillstring_fmu_build.json"
 BUILD_INFO = prepare_bundled_numba_cache(_HERE, BUILD_INFO_NAME)
+CASE_NAME = "drillstring_case.toml"     # the built-in case of an FMU built with --params
 
 import numpy as np  # noqa: E402
 from pythonfmu.default_experiment import DefaultExperiment  # noqa: E402
@@ -46,6 +54,16 @@ from drillstring.signals import INPUTS, OUTPUTS  # noqa: E402
 from drillstring.simulator import SimulationError, Simulator  # noqa: E402
 from fmi_plumbing import InitializationError, PlumbedSlave, StepFailed, StepRefused, Var  # noqa: E402
 from drillstring_stability.margin import MarginMonitor  # noqa: E402
+
+
+def _built_in() -> DrillStringParams:
+    """The FMU's defaults: its built-in case file, or the schema's defaults."""
+    path = os.path.join(_HERE, CASE_NAME)
+    return DrillStringParams.from_toml(path) if os.path.isfile(path) else DrillStringParams()
+
+
+BUILT_IN = _built_in()
+BUILT_IN_NAME = (BUILD_INFO or {}).get("case_name") or ("case" if BUILT_IN.well is not None else "")
 
 #: parameters that may change at communication points (-> Simulator.set_operating_point)
 TUNABLE = {"operating.omega": "omega", "operating.wob": "wob"}
@@ -61,11 +79,45 @@ _NAN = float("nan")
 def _parameter(f) -> Var:
     # a mode switch (a str field with choices) is an Integer code at the FMI boundary, its
     # description listing the codes ("codes: 0 = speed, 1 = torque"); the model keeps names
-    return Var(f.path, "parameter", f.kind, f.unit, f.description, start=f.default,
+    return Var(f.path, "parameter", f.kind, f.unit, f.description, start=BUILT_IN[f.path],
                tunable=f.path in TUNABLE, choices=tuple(getattr(f, "choices", ()) or ()))
 
 
-VARIABLES = (tuple(_parameter(f) for g in SCHEMA for f in g.fields)
+CASE_VARIABLE = Var(
+    "case", "parameter", str, "", "A real-well case: the TOML text of a case file ([well], [[string.components]], "
+    "other groups) or the path of one; its values replace the parameters' start values, a parameter set to another "
+    "value than its start wins; empty: the FMU's built-in case"
+    + (f" ({BUILT_IN_NAME}: {len(BUILT_IN.components)} components, bit at {BUILT_IN.well.bit_depth:g} m MD)"
+       if BUILT_IN.well is not None else " (none: the paper's string, geometry.*)"), start="")
+START = {f.path: BUILT_IN[f.path] for g in SCHEMA for f in g.fields}
+
+
+def case_params(values: dict) -> DrillStringParams:
+    """The parameters of the FMU's parameter values ``values`` (``case`` and the schema's
+    paths): the case (or the built-in one), then every parameter changed from its start.
+    Raises ParameterError naming every problem (of the case text or file too)."""
+    values = dict(values)
+    text = str(values.pop("case", "") or "")
+    if not text.strip():
+        base = BUILT_IN
+    elif "\n" not in text and "[" not in text:
+        if not os.path.isfile(text):
+            raise ParameterError([f"case = {text!r}: no such case file (a path, or the TOML text of a case)"])
+        try:
+            base = DrillStringParams.from_toml(text)
+        except ParameterError as exc:
+            raise ParameterError([f"case {text}: {p}" for p in exc.problems]) from None
+    else:
+        base = DrillStringParams.from_toml_text(text, source="case (TOML text)")
+    changed = {k: v for k, v in values.items() if not _same(v, START[k])}
+    return base.replace(**changed) if changed else base
+
+
+def _same(a, b) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
+
+
+VARIABLES = ((CASE_VARIABLE,) + tuple(_parameter(f) for g in SCHEMA for f in g.fields)
              + tuple(Var(s.name, "input", float, s.unit, s.description) for s in INPUTS)
              + tuple(Var(s.name, "output", s.kind, s.unit, s.description) for s in OUTPUTS)
              + (Var("growth_rate", "output", float, "1/s", "Stability margin: real part of the dominant "
@@ -117,7 +169,7 @@ class DrillString(PlumbedSlave):
         key = self._key()
         if self._fresh is None or self._fresh[0] != key:
             self._fresh = None
-            self._fresh = (key, Simulator(DrillStringParams(dict(self._values))))
+            self._fresh = (key, Simulator(case_params(self._values)))
         return self._fresh[1]
 
     def unset_input(self, name: str) -> float:
@@ -134,7 +186,7 @@ class DrillString(PlumbedSlave):
         if recorded is not None:
             return float(recorded)
         if self._default_inputs is None:  # FMU built without build/build_fmu.py
-            self._default_inputs = nominal_inputs(Simulator(DrillStringParams()))
+            self._default_inputs = nominal_inputs(Simulator(BUILT_IN))
         return self._default_inputs[name]
 
     def tune(self, name: str, value: float) -> None:
@@ -159,7 +211,7 @@ class DrillString(PlumbedSlave):
     # --- model -------------------------------------------------------------------------
     def build_model(self) -> dict:
         try:
-            params = DrillStringParams(dict(self._values))
+            params = case_params(self._values)
         except ParameterError as exc:
             raise InitializationError(str(exc)) from None
         key = self._key()
@@ -229,7 +281,7 @@ class DrillString(PlumbedSlave):
         # (Simulator.set_state checks the arrays before it assigns them)
         key = self._key()
         reuse = self._sim is not None and self._sim_key == key
-        sim = self._sim if reuse else Simulator(DrillStringParams(dict(self._values)))
+        sim = self._sim if reuse else Simulator(case_params(self._values))
         nominal = {n: float(meta["nominal"][n]) for n in INPUT_NAMES}
         margin = MarginMonitor(sim.params, t0=self._t0, state=meta["margin"])
         sim.set_state({k[len("sim/"):]: np.array(v, copy=True) for k, v in arrays.items() if k.startswith("sim/")})

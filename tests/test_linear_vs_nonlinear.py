@@ -13,6 +13,18 @@ from drillstring.delay_buffer import buffer_allocate, buffer_push, hint_allocate
 from drillstring.linear import linear_model
 from drillstring.simulator import Simulator
 
+from pathlib import Path
+
+WELL_A = Path(__file__).resolve().parents[1] / "examples" / "cases" / "well_a.toml"
+
+
+def _params(changes: dict) -> DrillStringParams:
+    """The paper's defaults with ``changes``; ``case = "well_a"``: Well A on bottom, drilling."""
+    changes = dict(changes)
+    if changes.pop("case", None) == "well_a":
+        return DrillStringParams.from_toml(WELL_A).replace(**{"well.hole_depth": 2500.0, **changes})
+    return DrillStringParams(**changes)
+
 
 def _rhs(sim, y, history_offset=None):
     """dy/dt of the kernel at t = 0 for the linear state y (deviation from steady drilling)
@@ -59,9 +71,13 @@ def _rhs(sim, y, history_offset=None):
     {"top_drive.mode": "torque"},
     {"top_drive.mode": "torque", "operating.omega": 35.0, "operating.wob": 60e3, "modes.n_torsional": 2,
      "mud.on_rigid_body": True, "top_drive.inertia": 500.0},
+    # a real well: N components along a survey, buoyancy, wall contact (issue 13 point 4)
+    {"case": "well_a", "operating.omega": 10.0, "operating.wob": 60e3},
+    {"case": "well_a", "top_drive.mode": "torque", "modes.frequency_cutoff": 2.0, "mud.on_rigid_body": True},
+    {"case": "well_a", "contact.tension_coupling": False, "contact.stribeck_speed": 0.5},
 ])
 def test_A_and_B_are_the_jacobian_of_the_nonlinear_rhs(changes):
-    params = DrillStringParams(**changes)
+    params = _params(changes)
     lin = linear_model(params)
     sim = Simulator(params)
     n2 = lin.A.shape[0]
@@ -87,8 +103,9 @@ def test_A_and_B_are_the_jacobian_of_the_nonlinear_rhs(changes):
             assert err <= tol, f"{name}[:, {lin.names[j]}]: max |FD - linear| = {err:.3e} > {tol:.3e}"
 
 
-@pytest.mark.parametrize("changes", [{}, {"top_drive.mode": "torque"}, {"hoisting.mode": "block_velocity"}])
+@pytest.mark.parametrize("changes", [{}, {"top_drive.mode": "torque"}, {"hoisting.mode": "block_velocity"},
+                                     {"case": "well_a"}, {"case": "well_a", "top_drive.mode": "torque"}])
 def test_steady_state_is_an_equilibrium_of_the_nonlinear_model(changes):
-    sim = Simulator(DrillStringParams(**changes))
+    sim = Simulator(_params(changes))
     dz = _rhs(sim, np.zeros(2 * sim._n))
     assert np.abs(dz).max() < 1e-9

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from drillstring import DrillStringParams, ParameterError
-from drillstring.model import WellCaseNotSupported, modal_basis, steady_state
 from drillstring.well import WELL_FIELDS, Well
 from drillstring.wellpath import minimum_curvature, well_path
 
@@ -106,7 +105,8 @@ def test_round_trip_both_survey_forms_and_replace(tmp_path):
     assert p.replace(**{"operating.omega": 10.0}).well == p.well
     assert DrillStringParams(well=p.well, string=p.string, **{"material.density": 7850.0, "material.youngs_modulus":
                                                               207e9, "material.shear_modulus": 79.3e9,
-                                                              "top_drive.inertia": 2000.0}) == p
+                                                              "top_drive.inertia": 2000.0,
+                                                              "modes.frequency_cutoff": 3.0}) == p
 
 
 def test_every_problem_named_at_once():
@@ -200,18 +200,6 @@ def test_defaults_of_a_case():
     assert (w.casing_shoe_depth, w.mud_density) == (0.0, 1000.0)
     assert w.friction(10.0) == w.open_friction_kinetic          # no casing: open hole everywhere
     assert p.components[0].density == DrillStringParams().material.density
-
-
-def test_the_dynamic_model_refuses_a_case_by_name():
-    p = DrillStringParams.from_toml(WELL_A)
-    for f in (modal_basis, steady_state):
-        with pytest.raises(WellCaseNotSupported) as err:
-            f(p)
-        assert "does not take a well case yet" in str(err.value) and "torque-drag" in str(err.value)
-    run = subprocess.run([sys.executable, "-m", "drillstring_stability", "chart", "--params", str(WELL_A),
-                          "--omega", "20", "--wob", "40e3", "--out", "unused"], capture_output=True, text=True)
-    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
-    assert "does not take a well case yet" in run.stderr and "Traceback" not in run.stderr
 
 
 # --------------------------------------------------------------------------------------

@@ -264,8 +264,9 @@ def string_params(args):
 
     base = DrillStringParams.from_toml(args.params) if args.params else DrillStringParams()
     if base.well is not None:   # the rig's string FMU is the paper's string (issue 13 point 5)
-        from drillstring.model import refuse_well_case
-        refuse_well_case(base)
+        raise SystemExit(f"{Path(sys.argv[0]).name}: error: --params {args.params}: the rig's drillstring.fmu "
+                         f"is built for the paper's string; a well case ([well], [[string.components]]) is not "
+                         f"run by the rig yet")
     changes = {}
     if args.start == "steady":
         changes["simulation.bit_speed_perturbation"] = 0.0

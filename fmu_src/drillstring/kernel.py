@@ -34,7 +34,7 @@ import numpy as np
 
 from ._jit import njit
 from .delay_buffer import buffer_find_delay_hinted, buffer_push_counted
-from .laws import friction_coefficient, hb_stress
+from .laws import friction_coefficient, hb_stress, wall_friction
 from .model import bit_rock_constants, torsional_block
 
 __all__ = ["KernelModel", "pack_model", "rhs", "advance", "advance_intervals", "substeps", "INFO_FIELDS",
@@ -54,8 +54,9 @@ KEEP_BEFORE_CROSSING = 1000
  S_CUT_FORCE, S_CUT_TORQUE, S_FRICTION_FORCE, S_FRICTION_TORQUE, S_MU_S, S_MU_K, S_C1, S_C2,
  S_STICK_BAND, S_TAU_Y, S_KF, S_NF, S_MUD_AXIAL, S_MUD_TORSIONAL, S_MUD_RIGID,
  S_SURFACE_TORQUE0, S_GJ_TOP, S_BIT_INERTIA_INV, S_TORQUE_MODE, S_BLOCK_MODE, S_TOP_DRIVE_INERTIA,
- S_LINE_STIFFNESS, S_LINE_DAMPING, S_HOOK_LOAD0, S_INTEGRATOR) = range(34)
-N_SCALARS = 34
+ S_LINE_STIFFNESS, S_LINE_DAMPING, S_HOOK_LOAD0, S_INTEGRATOR,
+ S_CONTACT, S_CONTACT_VREG, S_CONTACT_VSTR, S_CONTACT_TENSION) = range(38)
+N_SCALARS = 38
 
 # simulation.integrator, in S_INTEGRATOR
 INTEGRATORS = {"rk4": 0.0, "bs3": 1.0}
@@ -72,6 +73,14 @@ INFO_FIELDS = ("wob", "tob", "depth_of_cut", "delay", "stuck", "off_bottom", "bi
  I_BIT_POS, I_SURFACE_TORQUE, I_SURFACE_SPEED, I_LINE_FORCE, I_BOTTOM_POS, I_BOTTOM_VEL) = range(15)
 
 STATUS_OK, STATUS_HISTORY, STATUS_BLOWUP, STATUS_GROW = 0, 1, 2, 3
+
+# rows of KernelModel.contact, per mud node: the normal force sqrt((T k1 + g)^2 + (T k2)^2)
+# (C_K1, C_K2 curvature along and across the weight's normal part C_G), contact radius,
+# static and kinetic wall friction, steady tension and EA, steady contact force and torque
+# per length, and three scratch rows (angular node speed, node force, node torque)
+(C_K1, C_K2, C_G, C_RADIUS, C_MU_S, C_MU_K, C_TENSION, C_EA, C_AXIAL_REF, C_TORQUE_REF, C_SPEED, C_FORCE,
+ C_TORQUE) = range(13)
+N_CONTACT_ROWS = 13
 
 # rows of advance()'s work array: k1..k4, the trial state, rhs scratch, and the carry of
 # the first-same-as-last right-hand side across calls (state; [valid, t, theta, u...])
@@ -94,6 +103,10 @@ KernelModel = namedtuple("KernelModel", [
     "int_eta_inertia", "int_eta_curvature", "int_psi_inertia", "int_psi_curvature",
     "axial_mud_ref", "torsional_mud_ref",  # (qm,) steady mud force/torque per length (SteadyState)
     "node_work",      # (qm,) scratch of the mud quadrature (one per packed model)
+    # wall contact of a well case at the mud nodes (drillstring.well_model.ContactNodes; zeros
+    # and S_CONTACT = 0 for the paper's string): rows C_* of one (N_CONTACT_ROWS, qm) array
+    "contact",
+    "eta_slope",      # (Nx, qm) axial mode slopes (the tension's change EA eta'.r)
 ])
 
 
@@ -107,7 +120,7 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_OMEGA0] = steady.omega
     s[S_W0] = steady.wob
     s[S_T0] = steady.bit_torque
-    s[S_GRAVITY_FORCE] = basis.mass * mat.gravity
+    s[S_GRAVITY_FORCE] = basis.axial_weight             # M g (a well case: buoyed, along the hole)
     s[S_MUD_FORCE] = steady.mud_force
     s[S_BLADES] = b.n_blades
     s[S_GAP_ANGLE] = 2.0 * math.pi / b.n_blades
@@ -122,7 +135,7 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_MUD_TORSIONAL] = 1.0 if mud.on_torsional else 0.0
     s[S_MUD_RIGID] = 1.0 if (mud.on_rigid_body and mud.on_axial) else 0.0
     s[S_SURFACE_TORQUE0] = steady.surface_torque
-    s[S_GJ_TOP] = params.material.shear_modulus * basis.polar[0]
+    s[S_GJ_TOP] = basis.torsional_stiffness_top
     tor = torsional_block(basis, steady, params)
     M2_inv = np.linalg.inv(tor.M2)
     s[S_BIT_INERTIA_INV] = tor.psi_bit @ M2_inv @ tor.psi_bit
@@ -133,6 +146,11 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_LINE_DAMPING] = params.hoisting.line_damping
     s[S_HOOK_LOAD0] = steady.hook_load
     s[S_INTEGRATOR] = INTEGRATORS[params.simulation.integrator]
+    contact = basis.contact is not None and params.contact.on
+    s[S_CONTACT] = 1.0 if contact else 0.0
+    s[S_CONTACT_VREG] = params.contact.regularisation_speed
+    s[S_CONTACT_VSTR] = params.contact.stribeck_speed
+    s[S_CONTACT_TENSION] = 1.0 if params.contact.tension_coupling else 0.0
     perimeter = math.pi * basis.mud_node_values(basis.outer_diameter)
     radius = 0.5 * basis.mud_node_values(basis.outer_diameter)
     gap = basis.mud_node_values(basis.gap)
@@ -145,7 +163,24 @@ def pack_model(basis, steady, params) -> KernelModel:
         M2_inv, c(tor.C3), c(tor.C4), c(tor.K4), c(tor.K5),
         c(steady.int_eta_inertia), c(steady.int_eta_curvature),
         c(tor.int_psi_inertia), c(tor.int_psi_curvature),
-        c(steady.axial_drag), c(steady.torsional_drag), np.zeros(basis.mud_w.shape[0]))
+        c(steady.axial_drag), c(steady.torsional_drag), np.zeros(basis.mud_w.shape[0]),
+        *_contact_arrays(basis, steady, contact))
+
+
+def _contact_arrays(basis, steady, contact: bool) -> tuple:
+    """The KernelModel's wall-contact fields: the C_* rows and the axial mode slopes at the
+    mud nodes (zeros without contact)."""
+    qm = basis.mud_w.shape[0]
+    rows = np.zeros((N_CONTACT_ROWS, qm))
+    if not contact:
+        return rows, np.zeros((basis.n_axial, qm))
+    cn = basis.contact
+    for row, values in ((C_K1, cn.curvature_along), (C_K2, cn.curvature_across), (C_G, cn.normal_weight),
+                        (C_RADIUS, cn.radius), (C_MU_S, cn.mu_static), (C_MU_K, cn.mu_kinetic),
+                        (C_TENSION, steady.node_tension), (C_EA, cn.axial_stiffness),
+                        (C_AXIAL_REF, steady.contact_axial_drag), (C_TORQUE_REF, steady.contact_torsional_drag)):
+        rows[row] = values
+    return rows, np.ascontiguousarray(cn.eta_slope)
 
 
 @njit
@@ -243,6 +278,46 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     dz[2 * n] = stretch_rate
     # rigid body, Eq. (48) (mud: steady value held unless mud.on_rigid_body)
     ur_d = v0 + xd
+    # wall contact along a well case's string (issue 13 point 3, drillstring.well_model):
+    # node speeds (axial in node_work, angular in node_speed_work), the tension and the
+    # normal force, the regularised Coulomb friction on the sliding velocity (laws.wall_friction)
+    wall = sc[S_CONTACT] > 0.0
+    contact_axial = 0.0
+    if wall:
+        nq = m.w_nodes.shape[0]
+        cn = m.contact
+        va = m.node_work
+        for q in range(nq):
+            va[q] = ur_d
+            cn[C_SPEED, q] = top_w
+        for j in range(nx):
+            zj = z[n + 1 + j]
+            for q in range(nq):
+                va[q] += m.eta[j, q] * zj
+        for j in range(nt):
+            zj = z[n + 1 + nx + j]
+            for q in range(nq):
+                cn[C_SPEED, q] += m.psi[j, q] * zj
+        for q in range(nq):
+            if cn[C_G, q] == 0.0 and cn[C_K1, q] == 0.0 and cn[C_K2, q] == 0.0:
+                cn[C_FORCE, q] = 0.0       # a straight vertical stretch: no wall contact
+                cn[C_TORQUE, q] = 0.0
+                continue
+            tension = cn[C_TENSION, q]
+            if sc[S_CONTACT_TENSION] > 0.0:
+                strain = 0.0
+                for j in range(nx):
+                    strain += m.eta_slope[j, q] * z[1 + j]
+                tension += cn[C_EA, q] * strain
+            along = tension * cn[C_K1, q] + cn[C_G, q]
+            across = tension * cn[C_K2, q]
+            normal = math.sqrt(along * along + across * across)
+            rc = cn[C_RADIUS, q]
+            f_ax, f_tan = wall_friction(va[q], rc * cn[C_SPEED, q], normal, cn[C_MU_S, q], cn[C_MU_K, q],
+                                        sc[S_CONTACT_VREG], sc[S_CONTACT_VSTR])
+            cn[C_FORCE, q] = f_ax
+            cn[C_TORQUE, q] = rc * f_tan
+            contact_axial += m.w_nodes[q] * f_ax
     mud_rigid = sc[S_MUD_FORCE]
     if sc[S_MUD_RIGID] > 0.0:
         mud_rigid = 0.0
@@ -252,7 +327,7 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
                 vq += m.eta[j, q] * z[n + 1 + j]
             mud_rigid += m.w_nodes[q] * m.perimeter[q] * hb_stress(vq * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF],
                                                                  sc[S_NF], m.rate_reg[q])
-    xdd = (sc[S_GRAVITY_FORCE] - line_force - wob - mud_rigid) / sc[S_MASS]
+    xdd = (sc[S_GRAVITY_FORCE] - line_force - wob - mud_rigid - contact_axial) / sc[S_MASS]
     dz[0] = xd
     dz[n] = xdd
     # axial modes, Eq. (49)/(38): generalised force, with the hook-load change at the top
@@ -265,7 +340,20 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
             acc -= (m.C1[i, j] + 2.0 * ur_d * m.C2[i, j]) * z[n + 1 + j]
             acc -= (m.K1[i, j] + ur_d * ur_d * m.K2[i, j] + xdd * m.C2[i, j]) * z[1 + j]
         fr[i] = acc
-    if sc[S_MUD_AXIAL] > 0.0:
+    if wall:
+        # mud (if on) and contact at the nodes, with the node speeds of the contact block
+        nq = m.w_nodes.shape[0]
+        dqv = m.node_work
+        cn = m.contact
+        for q in range(nq):
+            force = cn[C_AXIAL_REF, q] - cn[C_FORCE, q]
+            if sc[S_MUD_AXIAL] > 0.0:
+                force += m.axial_mud_ref[q] - m.perimeter[q] * hb_stress(
+                    dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF], m.rate_reg[q])
+            dqv[q] = m.w_nodes[q] * force
+        for i in range(nx):
+            fr[i] += _row_dot(m.eta, i, dqv, nq)
+    elif sc[S_MUD_AXIAL] > 0.0:
         # node forces first, then the projections (a register sum per mode, not a chain
         # of stores through the modal force array)
         nq = m.w_nodes.shape[0]
@@ -301,7 +389,20 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     if torque_mode:
         # J_td theta'' = T_motor - T_surface; the steady motor torque is the steady surface torque
         fs[nt - 1] += u[U_TOP_DRIVE_TORQUE] - sc[S_SURFACE_TORQUE0]
-    if sc[S_MUD_TORSIONAL] > 0.0:
+    if wall:
+        nq = m.w_nodes.shape[0]
+        dqv = m.node_work
+        cn = m.contact
+        for q in range(nq):
+            moment = cn[C_TORQUE_REF, q] - cn[C_TORQUE, q]
+            if sc[S_MUD_TORSIONAL] > 0.0:
+                rd = m.radius[q]
+                moment += m.torsional_mud_ref[q] - rd * m.perimeter[q] * hb_stress(
+                    rd * cn[C_SPEED, q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF], m.rate_reg[q])
+            dqv[q] = m.w_nodes[q] * moment
+        for i in range(nt):
+            fs[i] += _row_dot(m.psi, i, dqv, nq)
+    elif sc[S_MUD_TORSIONAL] > 0.0:
         nq = m.w_nodes.shape[0]
         dqv = m.node_work
         for q in range(nq):
@@ -612,4 +713,34 @@ def advance_intervals(z, theta, clock, lengths, k0, u, m, times, values, meta, h
         k += 1
     progress[0] = k
     progress[1] = 0
+    return STATUS_OK
+
+
+@njit(_nrt=False)
+def step_schedule(z, theta, clock, omega_prev, top_projection, u, m, times, values, meta, hint, info, work,
+                  out_index, out, jump_start, time_step, lengths, inputs, k0, record, progress):
+    """:func:`step_held` for the intervals ``lengths[k0:]`` with the inputs ``inputs[k]``
+    (rows of [omega_top, hook_load, top_drive_torque, block_velocity], checked by the
+    caller) held over interval k, copying ``info`` into ``record[k + 1]``: the calls of
+    :meth:`drillstring.simulator.Simulator.step` that :func:`drillstring.simulator.simulate`
+    makes for inputs given as functions of time, in one compiled loop.
+
+    ``progress`` (3,) receives [intervals completed, internal steps done and step length
+    of the interval that stopped]; returns the status of :func:`step_held` (on a non-zero
+    status ``clock[0]`` is the start of that interval and the caller finishes it).
+    """
+    k = k0
+    while k < lengths.shape[0]:
+        st, done, length = step_held(z, theta, clock, omega_prev, top_projection, u, m, times, values, meta, hint,
+                                     info, work, out_index, out, jump_start, time_step, lengths[k], math.nan, 0.0,
+                                     inputs[k, 0], inputs[k, 1], inputs[k, 2], inputs[k, 3])
+        if st != STATUS_OK:
+            progress[0] = k
+            progress[1] = done
+            progress[2] = length
+            return st
+        for i in range(info.shape[0]):
+            record[k + 1, i] = info[i]
+        k += 1
+    progress[0] = k
     return STATUS_OK

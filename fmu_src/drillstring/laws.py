@@ -11,7 +11,8 @@ import numpy as np
 
 from ._jit import njit
 
-__all__ = ["friction_coefficient", "friction_slope", "hb_stress", "hb_slope", "signed_power"]
+__all__ = ["friction_coefficient", "friction_slope", "hb_stress", "hb_slope", "signed_power", "wall_friction",
+           "wall_friction_law", "wall_friction_slopes", "rayleigh_coefficients"]
 
 
 @njit
@@ -89,3 +90,56 @@ def hb_slope_array(rates, tau_y, k_f, n_f, rate_reg):
     for i in range(rates.shape[0]):
         out[i] = hb_slope(rates[i], tau_y, k_f, n_f, rate_reg)
     return out
+
+
+def wall_friction_law(axial_speed, tangential_speed, normal, mu_static, mu_kinetic, regularisation_speed,
+                      stribeck_speed):
+    """Regularised Coulomb friction of the borehole wall per unit length (issue 13 point 3).
+
+    The sliding velocity is (axial speed v, tangential speed r w); its magnitude
+    s = sqrt(v^2 + (r w)^2).  The friction opposes it with the magnitude mu(s) N s /
+    sqrt(s^2 + v_r^2), mu(s) = mu_k + (mu_s - mu_k) / (1 + s / v_s) (the wear-flat law's
+    form, Eq. 7): returns (axial, tangential) components along (v, r w), N/m (the force
+    on the string is minus these).  Rotation takes friction off the axial motion (and
+    axial motion off the rotation); below v_r the law is a viscous hold (creep).
+
+    Written with numpy operations: the compiled kernel calls :data:`wall_friction` on
+    scalars, the steady state and the linearisation this function on arrays.
+    """
+    sliding2 = axial_speed * axial_speed + tangential_speed * tangential_speed
+    sliding = np.sqrt(sliding2)
+    mu = mu_kinetic + (mu_static - mu_kinetic) / (1.0 + sliding / stribeck_speed)
+    scale = mu * normal / np.sqrt(sliding2 + regularisation_speed * regularisation_speed)
+    return scale * axial_speed, scale * tangential_speed
+
+
+wall_friction = njit(wall_friction_law)
+
+
+def wall_friction_slopes(axial_speed, tangential_speed, normal, mu_static, mu_kinetic, regularisation_speed,
+                         stribeck_speed):
+    """Partial derivatives of :func:`wall_friction_law` (the linearisation's contact terms):
+    returns (d fa/d v, d fa/d vt, d ft/d v, d ft/d vt, fa / N, ft / N) with vt = r w."""
+    v, vt = axial_speed, tangential_speed
+    sliding2 = v * v + vt * vt
+    sliding = np.sqrt(sliding2)
+    root = np.sqrt(sliding2 + regularisation_speed ** 2)
+    weak = 1.0 + sliding / stribeck_speed
+    mu = mu_kinetic + (mu_static - mu_kinetic) / weak
+    dmu = -(mu_static - mu_kinetic) / (stribeck_speed * weak ** 2)          # d mu / d s
+    scale = mu * normal / root
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ds_dv = np.where(sliding > 0.0, v / np.where(sliding > 0.0, sliding, 1.0), 0.0)
+        ds_dvt = np.where(sliding > 0.0, vt / np.where(sliding > 0.0, sliding, 1.0), 0.0)
+    # d scale / d s at fixed N: N (mu' / root - mu s / root^3)
+    dscale = normal * (dmu / root - mu * sliding / root ** 3)
+    dscale_dv, dscale_dvt = dscale * ds_dv, dscale * ds_dvt
+    return (scale + v * dscale_dv, v * dscale_dvt, vt * dscale_dv, scale + vt * dscale_dvt,
+            mu / root * v, mu / root * vt)
+
+
+def rayleigh_coefficients(ratio: float, w1: float, w2: float) -> tuple[float, float]:
+    """Rayleigh coefficients giving damping ratio ``ratio`` at w1 and w2 (Eq. 31)."""
+    alpha = 2.0 * ratio * w1 * w2 / (w1 + w2)
+    beta = 2.0 * ratio / (w1 + w2)
+    return alpha, beta

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .laws import friction_slope
+from .laws import friction_slope, wall_friction_slopes
 from .layout import StateLayout, state_layout
 from .model import (ModalBasis, SteadyState, TorsionalBlock, bit_rock_constants, modal_basis, steady_states,
                     torsional_block)
@@ -183,6 +183,8 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
     if mud.on_torsional:
         ct = steady.torsional_drag_slope * w
         damp[:, is_, is_] += -np.einsum("iq,kq,jq->kij", tor.mud_psi, ct, tor.mud_psi)  # A46 mud part
+    if basis.contact is not None and params.contact.on:
+        _contact_terms(params, basis, steady, tor, lay, stiff, damp)
 
     mass = _mass_matrices(basis, steady, tor)
     delay_coupling = b.n_blades * force_per_depth[None, :, None] * depth[:, None, :]
@@ -196,6 +198,46 @@ def linear_models(params: DrillStringParams, omega, wob) -> LinearBatch:
     status = np.where(~np.isfinite(steady.depth_of_cut), "no cutting", np.where(finite, "ok", "not finite"))
     return LinearBatch(A=A, B=B, tau=steady.delay, omega=omega, wob=steady.wob, depth_vector=depth,
                        status=status, steady=steady, basis=basis)
+
+
+def _contact_terms(params, basis: ModalBasis, steady: SteadyState, tor: TorsionalBlock, lay: StateLayout,
+                   stiff: np.ndarray, damp: np.ndarray) -> None:
+    """The wall contact's linearised forces (issue 13 point 4), on the kernel's contact
+    nodes: node friction fa(v, r w, N(T)) axial and r ft(...) torque per length
+    (laws.wall_friction), with v = V0 + x' + eta.r', w = Omega + psi.s' and
+    T = T_s + EA eta'.r (contact.tension_coupling).  The velocity split gives the axial
+    damping mu N / sqrt(s^2 + v_r^2) of a rotating string, the Stribeck fall the torsional
+    slope, and the tension the stiffness-like coupling of the axial modes into both."""
+    c, cp, w = basis.contact, params.contact, basis.mud_w
+    ix, ir, is_ = lay.drift, lay.axial, lay.torsional_all
+    eta, psi = basis.mud_eta, tor.mud_psi
+    v0, omega = steady.penetration_rate[:, None], steady.omega[:, None]
+    T0 = steady.node_tension
+    normal = np.sqrt((T0 * c.curvature_along + c.normal_weight) ** 2 + (T0 * c.curvature_across) ** 2)
+    fa_v, fa_t, ft_v, ft_t, fa_n, ft_n = wall_friction_slopes(
+        v0, c.radius * omega, normal, c.mu_static, c.mu_kinetic, cp.regularisation_speed, cp.stribeck_speed)
+    dn_dT = np.zeros_like(T0)
+    if cp.tension_coupling:
+        dn_dT = ((T0 * c.curvature_along + c.normal_weight) * c.curvature_along
+                 + T0 * c.curvature_across ** 2) / np.where(normal > 0.0, normal, 1.0)
+    r = c.radius
+    outer = lambda a, f, b: np.einsum("iq,kq,jq->kij", a, f, b)  # noqa: E731   int a_i f b_j
+    # axial friction per length: on the axial modes and on the rigid body (always: Eq. 48 + contact)
+    ca, cat, kat = fa_v * w, fa_t * r * w, fa_n * dn_dT * c.axial_stiffness * w
+    damp[:, ir, ix] -= ca @ eta.T
+    damp[:, ir, ir] -= outer(eta, ca, eta)
+    damp[:, ir, is_] -= outer(eta, cat, psi)
+    stiff[:, ir, ir] -= outer(eta, kat, c.eta_slope)
+    damp[:, ix, ix] -= ca.sum(axis=1)
+    damp[:, ix, ir] -= ca @ eta.T
+    damp[:, ix, is_] -= cat @ psi.T
+    stiff[:, ix, ir] -= kat @ c.eta_slope.T
+    # contact torque per length r ft
+    ctv, ctw, ktt = r * ft_v * w, r * ft_t * r * w, r * ft_n * dn_dT * c.axial_stiffness * w
+    damp[:, is_, ix] -= ctv @ psi.T
+    damp[:, is_, ir] -= outer(psi, ctv, eta)
+    damp[:, is_, is_] -= outer(psi, ctw, psi)
+    stiff[:, is_, ir] -= outer(psi, ktt, c.eta_slope)
 
 
 def linear_model(params: DrillStringParams) -> LinearModel:

@@ -21,13 +21,13 @@ from functools import lru_cache
 
 import numpy as np
 
-from .laws import friction_coefficient, hb_slope_array, hb_stress_array
+from .laws import friction_coefficient, hb_slope_array, hb_stress_array, rayleigh_coefficients
 from .modes import BarModes, axial_modes, torsional_modes
 from .params import DrillStringParams, ParameterError
 from .sections import annulus_area, polar_moment
 
-__all__ = ["WellCaseNotSupported", "refuse_well_case", "ModalBasis", "SteadyState", "TorsionalBlock", "torsional_block", "BitRockConstants", "bit_rock_constants", "modal_basis",
-           "steady_state", "steady_states", "hanging_weight"]
+__all__ = ["ModalBasis", "SteadyState", "TorsionalBlock", "torsional_block", "BitRockConstants", "bit_rock_constants", "modal_basis",
+           "steady_state", "steady_states", "hanging_weight", "initial_clearance", "rayleigh_coefficients"]
 
 @dataclass(frozen=True)
 class ModalBasis:
@@ -75,6 +75,14 @@ class ModalBasis:
     K5: np.ndarray
     rayleigh_axial: tuple[float, float]      # (alpha_a, beta_a)
     rayleigh_torsional: tuple[float, float]  # (alpha_t, beta_t)
+    # per-length properties at the nodes (the paper: rho A, rho J; a well case: each component's)
+    axial_inertia_nodes: np.ndarray = None   # (q,) mass per length, kg/m
+    rotary_inertia_nodes: np.ndarray = None  # (q,) rotary inertia per length, kg.m
+    rotary_inertia_top: float = 0.0          # of the top section (the torque-mode top row), kg.m
+    torsional_stiffness_top: float = 0.0     # GJ of the top section (surface torque), N.m2
+    axial_weight: float = 0.0                # axial component of the (buoyed) weight, N (paper: M g)
+    contact: object = None                   # well cases: drillstring.well_model.ContactNodes
+    sections: object = None                  # well cases: drillstring.well_model.StringSections
 
     @property
     def n_axial(self) -> int:
@@ -94,20 +102,17 @@ class ModalBasis:
         """Coefficient of x'' s (from rho J u_r'' Psi_x): equals C4."""
         return self.C4
 
-    def node_values(self, pair) -> np.ndarray:
-        """Section-wise constant property (pipe, collar) sampled at the nodes."""
-        return np.where(self.section == 0, pair[0], pair[1])
+    @property
+    def n_sections(self) -> int:
+        return len(self.area)
 
-    def mud_node_values(self, pair) -> np.ndarray:
-        """Section-wise constant property (pipe, collar) sampled at the mud nodes."""
-        return np.where(self.mud_section == 0, pair[0], pair[1])
+    def node_values(self, values) -> np.ndarray:
+        """Section-wise constant property (one value per section, from the top) at the nodes."""
+        return np.asarray(values, dtype=float)[self.section]
 
-
-def _rayleigh(ratio: float, w1: float, w2: float) -> tuple[float, float]:
-    """Rayleigh coefficients giving damping ratio ``ratio`` at w1 and w2 (Eq. 31)."""
-    alpha = 2.0 * ratio * w1 * w2 / (w1 + w2)
-    beta = 2.0 * ratio / (w1 + w2)
-    return alpha, beta
+    def mud_node_values(self, values) -> np.ndarray:
+        """Section-wise constant property at the mud (and contact) nodes."""
+        return np.asarray(values, dtype=float)[self.mud_section]
 
 
 def _section_nodes(L1: float, L2: float, n: int):
@@ -124,33 +129,34 @@ def _basis_key(params: DrillStringParams) -> tuple:
     return tuple((k, v) for k, v in params.to_dict().items() if k.startswith(keep))
 
 
-class WellCaseNotSupported(ParameterError):
-    """The dynamic model got a real-well case (``[well]``, ``[string]``) it cannot take yet."""
-
-    def __init__(self, message: str):
-        self.problems = [message]
-        ValueError.__init__(self, message)
-
-
-def refuse_well_case(params: DrillStringParams) -> None:
-    """Raise :class:`WellCaseNotSupported` when ``params`` hold a well case: the modal model
-    (modes, steady state, linearisation, simulation, charts) is the paper's vertical
-    two-section string; a case's string along its survey is issue 13 points 3-5."""
-    if params.well is not None:
-        names = ", ".join(f"{c.name!r} {c.length:g} m" for c in params.components)
-        raise WellCaseNotSupported(
-            f"well: the dynamic model (modes, chart, severity, simulation, FMU) does not take a well case "
-            f"yet: it is the paper's vertical two-section string (geometry.*), not this case's string "
-            f"({names}) along its survey; the case's statics run with `python -m drillstring_stability "
-            f"torque-drag --params CASE.toml`; remove [well] and [string] for the paper's string")
+_WELL_BASES: dict = {}   # the bases of well cases, on (the basis key, well, string)
 
 
 def modal_basis(params: DrillStringParams) -> ModalBasis:
-    """The :class:`ModalBasis` of ``params`` (cached on the parameters it depends on).
+    """The :class:`ModalBasis` of ``params`` (cached on the parameters it depends on): the
+    paper's two sections, or a well case's string of components
+    (:func:`drillstring.well_model.well_basis`)."""
+    if params.well is None:
+        return _modal_basis_cached(_basis_key(params))
+    key = (_basis_key(params), params.well, params.string)
+    basis = _WELL_BASES.get(key)
+    if basis is None:
+        from .well_model import well_basis
+        if len(_WELL_BASES) >= 16:
+            _WELL_BASES.pop(next(iter(_WELL_BASES)))
+        basis = _WELL_BASES[key] = ModalBasis(**well_basis(params))
+    return basis
 
-    Raises :class:`WellCaseNotSupported` for a real-well case (not modelled yet)."""
-    refuse_well_case(params)
-    return _modal_basis_cached(_basis_key(params))
+
+def _mode_counts(v: dict, L1, L2, area, polar, E, G, rho) -> tuple[int, int]:
+    """modes.n_axial and modes.n_torsional, or the counts below modes.frequency_cutoff."""
+    cutoff = v["modes.frequency_cutoff"]
+    if not cutoff > 0.0:
+        return v["modes.n_axial"], v["modes.n_torsional"]
+    w_c = 2.0 * math.pi * cutoff
+    ax = axial_modes(L1, L2, area[0], area[1], math.sqrt(E / rho), 40)
+    to = torsional_modes(L1, L2, polar[0], polar[1], math.sqrt(G / rho), 40)
+    return int(np.sum(ax.frequency < w_c)), max(1, int(np.sum(to.frequency < w_c)))
 
 
 @lru_cache(maxsize=64)
@@ -167,7 +173,8 @@ def _modal_basis_cached(key: tuple) -> ModalBasis:
     gap = tuple((g("borehole_diameter") - o) / 2.0 for o in do)
     mass = rho * (area[0] * L1 + area[1] * L2)
 
-    n_x, n_t, n_q = v["modes.n_axial"], v["modes.n_torsional"], v["modes.quadrature_nodes"]
+    n_x, n_t = _mode_counts(v, L1, L2, area, polar, E, G, rho)
+    n_q = v["modes.quadrature_nodes"]
     n_q = n_q or max(16, 4 * max(n_x, n_t))
     ax_all = axial_modes(L1, L2, area[0], area[1], math.sqrt(E / rho), max(n_x, 2))
     to_all = torsional_modes(L1, L2, polar[0], polar[1], math.sqrt(G / rho), max(n_t, 2))
@@ -198,8 +205,8 @@ def _modal_basis_cached(key: tuple) -> ModalBasis:
     K4 = gram(G * J_q, dpsi, dpsi)
     C4 = gram(rho * J_q, psi, dpsi)         # also K6
     K5 = -gram(rho * J_q, dpsi, dpsi)
-    ra = _rayleigh(v["damping.axial_ratio"], *ax_all.frequency[:2])
-    rt = _rayleigh(v["damping.torsional_ratio"], *to_all.frequency[:2])
+    ra = rayleigh_coefficients(v["damping.axial_ratio"], *ax_all.frequency[:2])
+    rt = rayleigh_coefficients(v["damping.torsional_ratio"], *to_all.frequency[:2])
     C1 = ra[0] * M1 + ra[1] * K1            # Eq. (31)
     C3 = rt[0] * M2 + rt[1] * K4
     eta_bit, _ = ax.evaluate([L])
@@ -214,6 +221,8 @@ def _modal_basis_cached(key: tuple) -> ModalBasis:
         mud_x=mud_x, mud_w=mud_w, mud_section=mud_section, mud_eta=mud_eta, mud_psi=mud_psi,
         M1=M1, K1=K1, C1=C1, C2=C2, K2=K2, M2=M2, K4=K4, C3=C3, C4=C4, K5=K5,
         rayleigh_axial=ra, rayleigh_torsional=rt,
+        axial_inertia_nodes=rho * A_q, rotary_inertia_nodes=rho * J_q, rotary_inertia_top=rho * polar[0],
+        torsional_stiffness_top=G * polar[0], axial_weight=mass * v["material.gravity"],
     )
 
 
@@ -278,11 +287,23 @@ class SteadyState:
     int_eta_curvature: np.ndarray     # (Nx,) int rho A eta U_s''
     int_psi_inertia: np.ndarray       # (Nt,) int rho J psi phi_s'
     int_psi_curvature: np.ndarray     # (Nt,) int rho J psi phi_s''
+    # well cases (None for the paper's string): the wall contact at the mud/contact nodes
+    contact_force: np.ndarray = None           # steady axial contact friction on the string, N
+    contact_torque: np.ndarray = None          # steady contact torque on the string, N.m
+    contact_axial_drag: np.ndarray = None      # (qm,) contact friction per length, N/m
+    contact_torsional_drag: np.ndarray = None  # (qm,) contact torque per length, N.m/m
+    node_tension: np.ndarray = None            # (qm,) effective tension, N
+    profile_md: np.ndarray = None              # (ne,) measured depths of the steady profiles, m
+    profile_tension: np.ndarray = None         # (ne,) effective tension there, N
+    profile_torque: np.ndarray = None          # (ne,) torque in the string there, N.m
 
     def point(self, i: int) -> "SteadyState":
         """Operating point i of a batch: scalars and (q,) node arrays."""
-        return SteadyState(**{name: (float(value[i]) if value.ndim == 1 else value[i])
-                              for name, value in self.__dict__.items()})
+        def take(name, value):
+            if value is None or name == "profile_md":
+                return value
+            return float(value[i]) if value.ndim == 1 else value[i]
+        return SteadyState(**{name: take(name, value) for name, value in self.__dict__.items()})
 
 
 def mud_axial_law(basis: ModalBasis, params: DrillStringParams, speed, slope: bool = False) -> np.ndarray:
@@ -295,7 +316,7 @@ def mud_axial_law(basis: ModalBasis, params: DrillStringParams, speed, slope: bo
     mud = params.mud
     law = hb_slope_array if slope else hb_stress_array
     speed = np.ascontiguousarray(speed, dtype=float).reshape(-1)
-    out = np.empty((len(speed), 2))
+    out = np.empty((len(speed), len(basis.outer_diameter)))
     for k, (do, gap) in enumerate(zip(basis.outer_diameter, basis.gap)):
         value = law(speed / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
         out[:, k] = math.pi * do * value / (gap if slope else 1.0)
@@ -310,7 +331,7 @@ def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega, slope
     mud = params.mud
     law = hb_slope_array if slope else hb_stress_array
     omega = np.ascontiguousarray(omega, dtype=float).reshape(-1)
-    out = np.empty((len(omega), 2))
+    out = np.empty((len(omega), len(basis.outer_diameter)))
     for k, (do, gap) in enumerate(zip(basis.outer_diameter, basis.gap)):
         rd = 0.5 * do
         value = law(rd * omega / gap, mud.tau_y, mud.k_f, mud.n_f, mud.regularisation_speed / gap)
@@ -320,12 +341,36 @@ def mud_torsional_law(basis: ModalBasis, params: DrillStringParams, omega, slope
 
 def hanging_weight(params: DrillStringParams, basis: ModalBasis | None = None,
                    steady: SteadyState | None = None) -> float:
-    """Hook load of the string hanging at rest off bottom (N): M g less the steady mud drag
-    that the rigid-body equation holds (Eq. 48, MODEL_NOTES); no buoyancy in the model.
-    ``basis`` and ``steady`` (of ``params``) when the caller has them."""
+    """Hook load of the string hanging at rest off bottom (N): the axial weight (the
+    paper: M g, no buoyancy; a well case: the buoyed weight's axial component, no wall
+    friction at rest) less the steady mud drag that the rigid-body equation holds (Eq. 48,
+    MODEL_NOTES).  ``basis`` and ``steady`` (of ``params``) when the caller has them."""
     basis = modal_basis(params) if basis is None else basis
     steady = steady_state(params, basis) if steady is None else steady
-    return float(basis.mass * params.material.gravity - steady.mud_force)
+    return float(basis.axial_weight - steady.mud_force)
+
+
+def _bit_steady(params: DrillStringParams, omega: np.ndarray, wob: np.ndarray):
+    """Steady drilling at the bit: depth of cut, rate of penetration, delay, bit torque."""
+    b, f = params.bit, params.friction
+    bit = bit_rock_constants(params)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d0 = (wob - bit.friction_force) / bit.cut_force                                      # Eq. (18)
+        d0 = np.where(d0 > 0, d0, np.nan)
+        v0 = omega * d0 / (2.0 * math.pi)                                                      # Eq. (58)
+        tau0 = 2.0 * math.pi / (b.n_blades * omega)                                           # Eq. (44)
+    mu0 = np.array([friction_coefficient(w, f.mu_static, f.mu_kinetic, f.c1, f.c2) for w in omega])
+    t0 = bit.cut_torque * d0 + bit.friction_torque * mu0   # Eq. (16), erratum: sigma, not epsilon
+    return d0, v0, tau0, t0
+
+
+def initial_clearance(params: DrillStringParams) -> float:
+    """Height of the bit above the hole bottom at t = 0 (m): ``hoisting.initial_clearance``
+    when > 0, else a well case's ``well.hole_depth - well.bit_depth`` (0 without a case)."""
+    given = params.hoisting.initial_clearance
+    if given > 0.0 or params.well is None:
+        return float(given)
+    return float(params.well.bottom - params.well.bit_depth)
 
 
 def steady_state(params: DrillStringParams, basis: ModalBasis | None = None) -> SteadyState:
@@ -339,29 +384,24 @@ def steady_states(params: DrillStringParams, omega, wob, basis: ModalBasis | Non
     ``omega`` (rad/s) and ``wob`` (N) are (k,) arrays; the other parameters are those of
     ``params``.  Operating points without cutting (wob <= sigma a l) give NaN fields.
     """
-    refuse_well_case(params)
     basis = basis or modal_basis(params)
     omega = np.asarray(omega, dtype=float).reshape(-1)
     wob = np.asarray(wob, dtype=float).reshape(-1)
-    b, f, mud = params.bit, params.friction, params.mud
+    mud = params.mud
     rho, grav = params.material.density, params.material.gravity
-    bit = bit_rock_constants(params)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        d0 = (wob - bit.friction_force) / bit.cut_force                                      # Eq. (18)
-        d0 = np.where(d0 > 0, d0, np.nan)
-        v0 = omega * d0 / (2.0 * math.pi)                                                      # Eq. (58)
-        tau0 = 2.0 * math.pi / (b.n_blades * omega)                                           # Eq. (44)
-    mu0 = np.array([friction_coefficient(w, f.mu_static, f.mu_kinetic, f.c1, f.c2) for w in omega])
-    t0 = bit.cut_torque * d0 + bit.friction_torque * mu0   # Eq. (16), erratum: sigma, not epsilon
-
+    d0, v0, tau0, t0 = _bit_steady(params, omega, wob)
     k = len(omega)
-    x, w, sec = basis.x_nodes, basis.w_nodes, basis.section
-    none = np.zeros((k, 2))
+    none = np.zeros((k, basis.n_sections))
     ax = (basis, params)
     drag_s = mud_axial_law(*ax, v0) if mud.on_axial else none
     torque_s = mud_torsional_law(*ax, omega) if mud.on_torsional else none
     ax_slope_s = mud_axial_law(*ax, v0, slope=True) if mud.on_axial else none
     to_slope_s = mud_torsional_law(*ax, omega, slope=True) if mud.on_torsional else none
+    if params.well is not None:
+        from .well_model import well_steady_states
+        return SteadyState(**well_steady_states(params, basis, omega, wob, (d0, v0, tau0, t0),
+                                                (drag_s, torque_s, ax_slope_s, to_slope_s)))
+    x, w, sec = basis.x_nodes, basis.w_nodes, basis.section
     nodes = lambda pair: np.where(sec == 0, pair[:, :1], pair[:, 1:])  # noqa: E731  (k, q)
     mud_nodes = lambda pair: np.where(basis.mud_section == 0, pair[:, :1], pair[:, 1:])  # noqa: E731
     drag, torque = nodes(drag_s), nodes(torque_s)
@@ -444,10 +484,8 @@ def torsional_block(basis: ModalBasis, steady: SteadyState, params: DrillStringP
     if params.top_drive.mode != "torque":
         return TorsionalBlock(False, basis.psi, basis.mud_psi, basis.psi_bit, basis.dpsi_top, basis.M2, basis.C3, basis.C4,
                               basis.K4, basis.K5, steady.int_psi_inertia, steady.int_psi_curvature)
-    rho = basis.density
     nt = basis.n_torsional
-    J_q = basis.node_values(basis.polar)
-    wj = rho * J_q * basis.w_nodes
+    wj = basis.rotary_inertia_nodes * basis.w_nodes     # rho J dx (the paper: rho J_q w)
     string_inertia = wj.sum()
 
     def grow(mat, row, corner):
@@ -461,13 +499,12 @@ def torsional_block(basis: ModalBasis, steady: SteadyState, params: DrillStringP
     M2 = grow(basis.M2, coupling, params.top_drive.inertia + string_inertia)
     M2[:nt, nt] = coupling
     C4 = grow(basis.C4, basis.dpsi @ wj, 0.0)                  # int rho J psi'
-    K5 = grow(basis.K5, -rho * basis.polar[0] * basis.dpsi_top, 0.0)
+    K5 = grow(basis.K5, -basis.rotary_inertia_top * basis.dpsi_top, 0.0)
     zero_row = np.zeros(nt)
     C3 = grow(basis.C3, zero_row, 0.0)
     K4 = grow(basis.K4, zero_row, 0.0)
-    J_q_b = rho * J_q * basis.w_nodes
-    inertia_theta = steady.twist_rate @ J_q_b                  # int rho J phi_s'
-    curvature_theta = steady.twist_curvature @ J_q_b           # int rho J phi_s''
+    inertia_theta = steady.twist_rate @ wj                     # int rho J phi_s'
+    curvature_theta = steady.twist_curvature @ wj              # int rho J phi_s''
     return TorsionalBlock(
         True, np.vstack([basis.psi, np.ones((1, basis.psi.shape[1]))]),
         np.vstack([basis.mud_psi, np.ones((1, basis.mud_psi.shape[1]))]),

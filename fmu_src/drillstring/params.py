@@ -142,6 +142,38 @@ SCHEMA: tuple[Group, ...] = (
           "measured: 8 against 16 nodes per section moves the default stick-slip bit-speed trace by "
           "0.008 rad/s over 20 s (0.25 ms steps), the linear A by < 1e-7 of its largest entry, and halves the mud "
           "cost per right-hand side (docs/model.md 'Speed')", low=0, high=400, kind=int, structural=True),
+        F("frequency_cutoff", "Hz", 0.0,
+          "0: n_axial and n_torsional modes; > 0: every mode below this frequency (at least one "
+          "torsional mode), n_axial and n_torsional ignored: the resolution of a long string",
+          "measured for Well A: 3 Hz holds its off-bottom stick-slip period within 0.5 %, amplitude 1 % and "
+          "mean surface torque 2 % of 8 Hz (tests/test_well_dynamics.py, docs/wells.md 'Resolution')",
+          low=0.0, high=100.0, structural=True),
+        F("node_spacing", "m", 100.0,
+          "Well cases: longest distance between the Gauss-Legendre nodes of the mud and wall-contact "
+          "integrals (nodes also split at every component junction, survey station and the casing shoe)",
+          "measured for Well A: 100 m against 50 m moves the off-bottom start-up's bit speed by < 0.02 rad/s, "
+          "its stick-slip period, amplitude and mean torque by < 0.1 % (docs/wells.md 'Resolution')",
+          low=1.0, high=1000.0, structural=True),
+    ),
+    _group(
+        "contact", "Coulomb contact with the borehole wall along the string (well cases; the friction factors are the case's)",
+        F("on", "", True, "Wall contact friction along the string of a well case (no effect without one)",
+          "issue 13 (soft-string contact, Johancsik et al. 1984; Aarsnes & Shor 2018)", kind=bool,
+          structural=True),
+        F("regularisation_speed", "m/s", 0.02,
+          "Sliding speed v_r of the regularised Coulomb law: the friction force is mu(v) N v / "
+          "sqrt(v^2 + v_r^2) along the sliding velocity (axial speed, contact radius times angular "
+          "speed); below v_r the wall holds the string like a viscous damper of N mu_s / v_r "
+          "(the string creeps instead of sticking exactly)",
+          "assumed (a stick that holds within 1/20 of the string's sliding speed at 60 rpm; the explicit "
+          "1 ms step stays stable, docs/wells.md)", low=1e-4, high=1.0),
+        F("stribeck_speed", "m/s", 0.05,
+          "Sliding speed of the fall from the static to the kinetic factor: mu(v) = mu_k + (mu_s - mu_k) "
+          "/ (1 + v / v_s) (the wear-flat law's form, Eq. 7)", "assumed", low=1e-4, high=10.0),
+        F("tension_coupling", "", True,
+          "Normal force from the dynamic tension (steady tension + EA u'): axial waves change the "
+          "contact; off: the normal force of the steady tension",
+          "issue 13 point 4 (normal force depends on tension)", kind=bool),
     ),
     _group(
         "top_drive", "Top boundary of the torsional motion: imposed speed or a torque-driven top drive",
@@ -396,6 +428,15 @@ class DrillStringParams:
             data = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
             raise ParameterError([f"{path}: not valid TOML ({exc})"]) from None
+        return cls(_flatten(data))
+
+    @classmethod
+    def from_toml_text(cls, text: str, source: str = "TOML text") -> "DrillStringParams":
+        """:meth:`from_toml` of the file's text (``source`` names it in the messages)."""
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError([f"{source}: not valid TOML ({exc})"]) from None
         return cls(_flatten(data))
 
     def to_toml(self, path: str | Path | None = None) -> str:

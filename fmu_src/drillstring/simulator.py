@@ -31,7 +31,7 @@ from .layout import StateLayout, state_layout
 from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_fill_steady, buffer_grow,
                            buffer_push_counted, hint_allocate)
 from ._jit import JIT_ENABLED
-from .model import hanging_weight, modal_basis, steady_state
+from .model import hanging_weight, initial_clearance, modal_basis, steady_state
 from .params import DrillStringParams, ParameterError
 from .signals import INPUTS, OUTPUTS
 
@@ -109,6 +109,7 @@ class Simulator:
         self.steady = steady_state(params, self.basis)
         self.model = kernel.pack_model(self.basis, self.steady, params)
         self.torque_mode = params.top_drive.mode == "torque"
+        self.clearance = initial_clearance(params)   # the bit's height above the hole bottom at t = 0
         self.layout = state_layout(self.basis.n_axial, self.basis.n_torsional, self.torque_mode)
         nx, nt = self.layout.n_axial, self.layout.n_torsional_coordinates
         assert nt == self.model.psi.shape[0], (nt, self.model.psi.shape)
@@ -139,6 +140,8 @@ class Simulator:
         self._out = np.zeros(len(OUTPUTS))          # outputs of the last step_to (OUTPUTS order)
         self._progress = np.zeros(2, dtype=np.int64)
         self._run_intervals = None
+        self._schedule = None                       # compiled kernel.step_schedule (simulate's timed inputs)
+        self._schedule_progress = np.zeros(3)
         self._reset_state()
         self._model_type = None
         if JIT_ENABLED:
@@ -169,7 +172,7 @@ class Simulator:
 
     def _nominal_of(self, steady) -> np.ndarray:
         """Values the inputs hold when never set (signals.INPUTS order)."""
-        if self.params.hoisting.initial_clearance > 0.0:
+        if self.clearance > 0.0:
             # hanging off bottom at rest: the hook carries the string, nothing turns it
             return np.array([steady.omega, self.hanging_weight, 0.0 if self.torque_mode else steady.surface_torque,
                              0.0])
@@ -194,10 +197,10 @@ class Simulator:
         self._omega_prev = np.array([self.steady.omega])
         self.hint = hint_allocate(0)
         bottom_offset = 0.0
-        if self.params.hoisting.initial_clearance > 0.0:
-            bottom_offset = self._hang() + self.params.hoisting.initial_clearance
+        if self.clearance > 0.0:
+            bottom_offset = self._hang() + self.clearance
         p = self.params.simulation
-        at_rest = self.torque_mode and self.params.hoisting.initial_clearance > 0.0
+        at_rest = self.torque_mode and self.clearance > 0.0
         if p.bit_speed_perturbation and not at_rest:
             # bit speed changed by Omega * perturbation at t = 0, along the elastic torsional shapes
             psi_bit = self.basis.psi_bit
@@ -261,8 +264,8 @@ class Simulator:
         while not size <= tolerance:          # NaN does not converge either
             if iterations == HANG_MAX_ITERATIONS:
                 raise SimulationError(
-                    f"the hanging string's static equilibrium (hoisting.initial_clearance = "
-                    f"{self.params.hoisting.initial_clearance:g} m) did not converge: largest residual "
+                    f"the hanging string's static equilibrium (bit {self.clearance:g} m off bottom: "
+                    f"hoisting.initial_clearance or well.hole_depth - well.bit_depth) did not converge: largest residual "
                     f"{size:.3g} after {iterations} Newton iterations (tolerance {tolerance:.3g})")
             jac = np.zeros((len(unknowns), len(unknowns)))
             for c, j in enumerate(unknowns):
@@ -310,7 +313,7 @@ class Simulator:
     @property
     def nominal_hook_load(self) -> float:
         """Hook load implied by operating.wob: H0 = M g - W0 - steady mud drag (N); off
-        bottom (hoisting.initial_clearance > 0) the hanging weight."""
+        bottom (:attr:`clearance` > 0) the hanging weight."""
         return float(self._nominal[1])
 
     @property
@@ -533,14 +536,7 @@ class Simulator:
         bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
         if bad:
             raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(bad[:5]))
-        rows = (len(lengths) + 1, len(kernel.INFO_FIELDS))
-        if not (isinstance(record, np.ndarray) and record.dtype == np.float64 and record.ndim == 2
-                and record.shape[0] >= rows[0] and record.shape[1] == rows[1] and record.flags.c_contiguous
-                and record.flags.writeable):
-            shape = getattr(record, "shape", None)
-            raise ValueError(f"record: expected a writable C-contiguous float64 array of at least {rows[0]} rows "
-                             f"and {rows[1]} columns (kernel.INFO_FIELDS), got "
-                             f"{getattr(record, 'dtype', type(record).__name__)} {shape}")
+        self._check_record(record, len(lengths))
         nom = self._nominal
         held = tuple(float(nom[i] if v is None else v)     # as step() reads them
                      for i, v in enumerate((omega_top, hook_load, top_drive_torque, block_velocity)))
@@ -571,6 +567,63 @@ class Simulator:
             self._time[0] = t0 + dt
             record[k + 1] = self._info
             k += 1
+
+    def run_schedule(self, lengths, inputs, record) -> None:
+        """``step(lengths[k], *inputs[k])`` for every k in one compiled loop (the inputs of
+        interval k in signals.INPUTS order, held over it); the kernel's info vector after
+        interval k goes to ``record[k + 1]``.  The same steps, arithmetic and errors as the
+        calls of :meth:`step`; every argument is checked before anything moves."""
+        lengths = np.ascontiguousarray(lengths, dtype=np.float64)
+        inputs = np.ascontiguousarray(inputs, dtype=np.float64)
+        n = len(lengths)
+        if lengths.ndim != 1 or inputs.shape != (n, len(INPUTS)):
+            raise ValueError(f"run_schedule: lengths (n,) and inputs (n, {len(INPUTS)}), got {lengths.shape} and "
+                             f"{inputs.shape}")
+        if n == 0:
+            return
+        problems = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
+        if problems:
+            raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(problems[:5]))
+        low = np.array([r[2] for r in self._input_ranges])
+        high = np.array([r[3] for r in self._input_ranges])
+        bad = np.nonzero(~((inputs >= low) & (inputs <= high)).all(axis=1))[0]
+        if len(bad):
+            k = int(bad[0])
+            raise ValueError(f"interval {k} (of {len(bad)} with bad inputs): "
+                             + "; ".join(self.check_inputs(*inputs[k, :2], None, *inputs[k, 2:])))
+        self._check_record(record, n)
+        if self._failed:
+            raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
+        if self._schedule is None:
+            self._schedule = _compiled_entry(kernel.step_schedule, self._held_arrays() + (
+                self._jump_start, self.time_step, lengths, inputs, 0, record, self._schedule_progress),
+                self._model_type)
+        k = 0
+        while k < n:
+            status = self._schedule(*self._held_arrays(), self._jump_start, self.time_step, lengths, inputs, k,
+                                    record, self._schedule_progress)
+            if status == kernel.STATUS_OK:
+                return
+            k = int(self._schedule_progress[0])
+            self._finish(status, int(self._schedule_progress[1]), float(self._schedule_progress[2]))
+            record[k + 1] = self._info
+            k += 1
+
+    def _held_arrays(self) -> tuple:
+        """The arrays of kernel.step_held, the model as one KernelModel (the current ones:
+        set_state and a grown history replace some)."""
+        return (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u, self.model,
+                self.times, self.values, self.meta, self.hint, self._info, self._work, _OUTPUT_INDEX_ARRAY, self._out)
+
+    def _check_record(self, record, n_intervals: int) -> None:
+        rows = (n_intervals + 1, len(kernel.INFO_FIELDS))
+        if not (isinstance(record, np.ndarray) and record.dtype == np.float64 and record.ndim == 2
+                and record.shape[0] >= rows[0] and record.shape[1] == rows[1] and record.flags.c_contiguous
+                and record.flags.writeable):
+            shape = getattr(record, "shape", None)
+            raise ValueError(f"record: expected a writable C-contiguous float64 array of at least {rows[0]} rows "
+                             f"and {rows[1]} columns (kernel.INFO_FIELDS), got "
+                             f"{getattr(record, 'dtype', type(record).__name__)} {shape}")
 
     def _fail(self, reason: str) -> None:
         self._failed = reason
@@ -720,17 +773,20 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
             if bar is not None:
                 bar.update(len(part))
     else:
-        def value(source, t):
-            if source is None:
-                return None
-            return float(source(t)) if callable(source) else float(source)
-
-        for k in range(n_out):
-            t = times[k]
-            sim.step(lengths[k], *(value(source, t) for source in sources))
-            record[k + 1] = sim.info
+        # inputs given as functions of time: sampled at each interval's start and held
+        # over it (zero-order hold), then stepped in one compiled loop (run_schedule)
+        nominal = sim.nominal_inputs
+        inputs = np.empty((n_out, len(INPUTS)))
+        for i, (source, signal) in enumerate(zip(sources, INPUTS)):
+            if source is None or not callable(source):
+                inputs[:, i] = nominal[signal.name] if source is None else float(source)
+            else:
+                inputs[:, i] = [float(source(t)) for t in times[:-1]]
+        chunk = n_out if bar is None else max(1, n_out // 100)
+        for k in range(0, n_out, chunk):
+            sim.run_schedule(lengths[k:k + chunk], inputs[k:k + chunk], record[k:k + chunk + 1])
             if bar is not None:
-                bar.update(1)
+                bar.update(len(lengths[k:k + chunk]))
     if bar is not None:
         bar.close()
     data = {name: (record[:, k] > 0.5) if flag else record[:, k].copy() for name, k, flag in _OUTPUT_INFO}

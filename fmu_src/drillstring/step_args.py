@@ -2,7 +2,7 @@
 C function: an FMU's doStep unboxes one small array from Python, or runs no Python.
 
 A call from Python into compiled code unboxes every array argument: :func:`drillstring.
-kernel.step_held` takes 14 arrays and the 29 of the :class:`~drillstring.kernel.
+kernel.step_held` takes 14 arrays and the 31 of the :class:`~drillstring.kernel.
 KernelModel`.  Binding them in a numba ``StructRef`` removes the unboxing but adds it
 back as reference counting (every field read increfs its arrays: no faster).  So
 :func:`address_table` records each array's data address and shape once, in a table the
@@ -11,7 +11,7 @@ simulator keeps for its whole life and refills in place whenever it replaces an 
 as ``carray`` views (no reference counts: the views own nothing):
 
 * :func:`step_bound` (from Python): ``step_held`` on the table's arrays, the same
-  compiled physics (0.4 us less per 1 ms step than 43 array arguments);
+  compiled physics (0.4 us less per 1 ms step than 45 array arguments);
 * :data:`fast_step` (a C function, numba ``cfunc``): the input checks of
   ``Simulator.step_to`` and the step, callable by the native FMI layer without Python:
   ``int64 fast_step(int64 *table, double t_end, double dt, double *inputs, double *result)``
@@ -75,6 +75,8 @@ ARRAYS = (
     ('model.axial_mud_ref', 'f', 1),
     ('model.torsional_mud_ref', 'f', 1),
     ('model.node_work', 'f', 1),
+    ('model.contact', 'f', 2),
+    ('model.eta_slope', 'f', 2),
     ('times', 'f', 1),
     ('values', 'f', 2),
     ('meta', 'i', 1),
@@ -91,7 +93,7 @@ INPUT_LIMITS = (1000.0, 1e7, 10.0)
 
 
 def address_table(arrays, jump_start: int, params: np.ndarray, table: np.ndarray | None = None):
-    """The table of ``arrays`` (ARRAYS order, the model's 29 in place of ``model.*``),
+    """The table of ``arrays`` (ARRAYS order, the model's 31 in place of ``model.*``),
     filled into ``table`` when given (its address stays the same); checks dtype,
     dimension and contiguity against ARRAYS.  ``params``: float64 ``[time_step,
     hook_low, hook_high]`` (kept alive by the caller)."""
@@ -149,38 +151,40 @@ if JIT_ENABLED:
         """:func:`drillstring.kernel.step_held` on the arrays of :func:`address_table`."""
         m = kernel.KernelModel(
             _f1(table, 7),
-        _f2(table, 8),
-        _f2(table, 9),
-        _f1(table, 10),
-        _f1(table, 11),
-        _f1(table, 12),
-        _f1(table, 13),
-        _f1(table, 14),
-        _f1(table, 15),
-        _f1(table, 16),
-        _f1(table, 17),
-        _f1(table, 18),
-        _f2(table, 19),
-        _f2(table, 20),
-        _f2(table, 21),
-        _f2(table, 22),
-        _f2(table, 23),
-        _f2(table, 24),
-        _f2(table, 25),
-        _f2(table, 26),
-        _f2(table, 27),
-        _f2(table, 28),
-        _f1(table, 29),
-        _f1(table, 30),
-        _f1(table, 31),
-        _f1(table, 32),
-        _f1(table, 33),
-        _f1(table, 34),
-        _f1(table, 35))
+            _f2(table, 8),
+            _f2(table, 9),
+            _f1(table, 10),
+            _f1(table, 11),
+            _f1(table, 12),
+            _f1(table, 13),
+            _f1(table, 14),
+            _f1(table, 15),
+            _f1(table, 16),
+            _f1(table, 17),
+            _f1(table, 18),
+            _f2(table, 19),
+            _f2(table, 20),
+            _f2(table, 21),
+            _f2(table, 22),
+            _f2(table, 23),
+            _f2(table, 24),
+            _f2(table, 25),
+            _f2(table, 26),
+            _f2(table, 27),
+            _f2(table, 28),
+            _f1(table, 29),
+            _f1(table, 30),
+            _f1(table, 31),
+            _f1(table, 32),
+            _f1(table, 33),
+            _f1(table, 34),
+            _f1(table, 35),
+            _f2(table, 36),
+            _f2(table, 37))
         params = carray(_f64_pointer(table[0, 1]), 3)
         return kernel.step_held(_f1(table, 1), _f1(table, 2), _f1(table, 3), _f1(table, 4), _f1(table, 5), _f1(table, 6), m,
-                                _f1(table, 36), _f2(table, 37), _i1(table, 38), _f1(table, 39),
-                                _f1(table, 40), _f2(table, 41), _i1(table, 42), _f1(table, 43),
+                                _f1(table, 38), _f2(table, 39), _i1(table, 40), _f1(table, 41),
+                                _f1(table, 42), _f2(table, 43), _i1(table, 44), _f1(table, 45),
                                 table[0, 0], params[0], dt, t_end, origin, omega_top, hook_load, top_drive_torque,
                                 block_velocity)
 
@@ -190,7 +194,7 @@ if JIT_ENABLED:
                        types.CPointer(types.float64), types.CPointer(types.float64)), cache=True)
     def fast_step(table_address, t_end, dt, origin, inputs, result):
         """The step of Simulator.step_to without Python (see the module docstring)."""
-        table = carray(table_address, (44, 3))
+        table = carray(table_address, (46, 3))
         params = carray(_f64_pointer(table[0, 1]), 3)
         w, hl, tq, bv = inputs[0], inputs[1], inputs[2], inputs[3]
         if not (-_LIMITS[0] <= w <= _LIMITS[0] and params[1] <= hl <= params[2]

@@ -105,7 +105,7 @@ from __future__ import annotations
 
 import math
 
-from drillstring.model import bit_rock_constants, hanging_weight, modal_basis, steady_state
+from drillstring.model import bit_rock_constants, hanging_weight, initial_clearance, modal_basis, steady_state
 from drillstring.sections import annulus_area, polar_moment
 from drillstring.params import DrillStringParams
 
@@ -133,7 +133,12 @@ AUTODRILLER_TAG_FRACTION = 0.1
 
 
 def pipe_impedance(params: DrillStringParams) -> float:
-    """Torsional impedance of the drill pipe Z = J_p sqrt(G rho) (N.m.s/rad)."""
+    """Torsional impedance of the drill pipe Z = J_p sqrt(G rho) (N.m.s/rad); a well case:
+    of its top component, sqrt(G J I) with I its rotary inertia per length
+    (:mod:`drillstring.well_model`: rho J scaled by the linear mass)."""
+    if params.well is not None:
+        top = modal_basis(params).sections
+        return float(math.sqrt(top.torsional_stiffness[0] * top.rotary_inertia[0]))
     g = params.geometry
     jp = polar_moment(g.pipe_outer_diameter, g.pipe_inner_diameter)
     return jp * math.sqrt(params.material.shear_modulus * params.material.density)
@@ -145,11 +150,15 @@ def stick_slip_frequency(params: DrillStringParams) -> float:
 
 
 def axial_stiffness(params: DrillStringParams) -> float:
-    """Static axial stiffness between block and bit (N/m): drill line in series with pipe and collar."""
-    g, e = params.geometry, params.material.youngs_modulus
-    area_p = annulus_area(g.pipe_outer_diameter, g.pipe_inner_diameter)
-    area_c = annulus_area(g.collar_outer_diameter, g.collar_inner_diameter)
-    compliance = g.pipe_length / (e * area_p) + g.collar_length / (e * area_c)
+    """Static axial stiffness between block and bit (N/m): drill line in series with pipe and
+    collar (a well case: with every component)."""
+    if params.well is not None:
+        compliance = sum(c.length / (c.youngs_modulus * c.area) for c in params.components)
+    else:
+        g, e = params.geometry, params.material.youngs_modulus
+        area_p = annulus_area(g.pipe_outer_diameter, g.pipe_inner_diameter)
+        area_c = annulus_area(g.collar_outer_diameter, g.collar_inner_diameter)
+        compliance = g.pipe_length / (e * area_p) + g.collar_length / (e * area_c)
     line = params["hoisting.line_stiffness"]
     return 1.0 / (compliance + 1.0 / line)
 
@@ -169,8 +178,9 @@ def pi_settings(params: DrillStringParams) -> dict:
 
 def _start_torque(params: DrillStringParams, limit: float) -> float:
     """Motor torque at t = 0: the steady surface torque on bottom; 0 off bottom
-    (hoisting.initial_clearance > 0: in torque mode the string hangs at rest)."""
-    if params["hoisting.initial_clearance"] > 0.0:
+    (hoisting.initial_clearance, or a case's hole_depth - bit_depth, > 0: in torque mode the
+    string hangs at rest)."""
+    if initial_clearance(params) > 0.0:
         return 0.0
     return float(min(steady_state(params).surface_torque, limit))
 

@@ -1,4 +1,4 @@
-"""Command line: ``python -m drillstring_stability {chart,severity,sweep,report,demo,torque-drag,params} ...``.
+"""Command line: ``python -m drillstring_stability {chart,severity,sweep,report,demo,torque-drag,modes,params} ...``.
 
 Examples::
 
@@ -116,10 +116,9 @@ def _setting(text: str) -> tuple[str, object]:
     return key.strip(), parsed
 
 
-def _load_params(path: str | None, settings, case: str = "refuse") -> "object":
-    """The parameters of ``--params`` and ``--set``. ``case``: what a real-well case
-    (``[well]``, ``[string]``) may do: ``"refuse"`` (the dynamic model does not take one
-    yet), ``"require"`` (torque-drag) or ``"allow"``."""
+def _load_params(path: str | None, settings, case: str = "allow") -> "object":
+    """The parameters of ``--params`` and ``--set``. ``case``: whether a real-well case
+    (``[well]``, ``[string]``) is ``"require"``d (torque-drag, modes) or ``"allow"``ed."""
     from drillstring import DrillStringParams, ParameterError
     params = None
     if path is not None:
@@ -138,12 +137,6 @@ def _load_params(path: str | None, settings, case: str = "refuse") -> "object":
             params = params.replace(**dict(settings))
         except ParameterError as exc:
             raise UsageError(f"--set: {exc}") from None
-    if case == "refuse" and params.well is not None:
-        from drillstring.model import WellCaseNotSupported, refuse_well_case
-        try:
-            refuse_well_case(params)
-        except WellCaseNotSupported as exc:
-            raise UsageError(f"--params {path}: {exc}") from None
     if case == "require" and params.well is None:
         raise UsageError(f"--params {path or '(none)'}: needs a well case, [well] and [[string.components]] "
                          f"tables (the paper's default string has no survey or wall friction); e.g. "
@@ -295,6 +288,21 @@ def cmd_torque_drag(args) -> int:
     return 0
 
 
+def cmd_modes(args) -> int:
+    import json
+    from drillstring.mode_summary import mode_summary
+    params = _load_params(args.params, args.set, case="allow")
+    summary = mode_summary(params)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "modes.json").write_text(json.dumps(summary, indent=1))
+    fmt = lambda hz: ", ".join(f"{f:.4g}" for f in hz)  # noqa: E731
+    print(f"torsional modes (Hz; {summary['boundary_conditions']['torsional']}): {fmt(summary['torsional_hz'])}")
+    print(f"axial modes (Hz; {summary['boundary_conditions']['axial']}): {fmt(summary['axial_hz'])}")
+    print(f"wrote modes.json in {out.resolve()}")
+    return 0
+
+
 def cmd_params(args) -> int:
     params = _load_params(args.params, args.set, case="allow")
     if args.out in (None, "-"):
@@ -314,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m drillstring_stability",
         description="Stability charts of steady drilling (semi-discretization of the linearised "
                     "drill-string model with Herschel-Bulkley mud).")
-    sub = ap.add_subparsers(dest="command", metavar="{chart,severity,sweep,report,demo,torque-drag,params}")
+    sub = ap.add_subparsers(dest="command", metavar="{chart,severity,sweep,report,demo,torque-drag,modes,params}")
     sub.required = True
 
     def common(sp, params=True):
@@ -412,6 +420,11 @@ def build_parser() -> argparse.ArgumentParser:
     td.add_argument("--no-plot", action="store_true", help="skip torque_drag.png")
     td.add_argument("--out", required=True, metavar="DIR", help="output directory")
     td.set_defaults(func=cmd_torque_drag)
+
+    md = sub.add_parser("modes", help="natural frequencies of the string (the paper's or a well case's): modes.json")
+    common(md)
+    md.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    md.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("params", help="write the default parameters as TOML (a start for my.toml)")
     common(p)
