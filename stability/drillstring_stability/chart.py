@@ -39,7 +39,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from drillstring import DrillStringParams
+from drillstring import DrillStringParams, modal_basis
 
 from . import analysis
 from .analysis import DEFAULT_P, GridStability, top_boundary_text
@@ -354,7 +354,7 @@ class StabilityChart:
         lines = [f"stability chart {self.name!r}: {len(self.omega)} x {len(self.wob)} points "
                  f"(Omega {self.omega[0]:g}..{self.omega[-1]:g} rad/s, "
                  f"W0 {self.wob[0] / 1e3:g}..{self.wob[-1] / 1e3:g} kN, p = {self.p}, "
-                 f"{self.params.modes.n_axial} axial + {self.params.modes.n_torsional} torsional modes)",
+                 f"{mode_counts(self.params)})",
                  "  " + ", ".join(f"{k}: {v}" for k, v in c.items())]
         ub = self.upper_boundary
         if np.isfinite(ub).any():
@@ -538,3 +538,11 @@ def compute_chart(params: DrillStringParams | None, omega: Sequence[float], wob:
                           frequency=freq, status=status, upper_boundary=upper,
                           low_speed_boundary=low, p=p, label=label,
                           elapsed=time.perf_counter() - t0)
+
+
+def mode_counts(params) -> str:
+    """"4 axial + 1 torsional modes" of the model in use (a cut-off picks its own counts;
+    a well case's string: named)."""
+    basis = modal_basis(params)
+    text = f"{basis.n_axial} axial + {basis.n_torsional} torsional modes"
+    return text + (f", well case, bit at {params.well.bit_depth:g} m MD" if params.well is not None else "")

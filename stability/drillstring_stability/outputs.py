@@ -33,3 +33,4 @@ def write_severity(smap, out: Path, plot: bool = True) -> list[str]:
     if plot:
         save_plot(out, "severity.png", written, "severity_plot", "plot_severity", smap)
     return written
+

@@ -109,8 +109,8 @@ def plot_chart(chart, ax=None, title=None, show_points=True, color="tab:blue"):
     ax.set_xlim(chart.omega[0], chart.omega[-1])
     ax.set_ylim(min(0.0, chart.wob[0] / 1e3), chart.wob[-1] / 1e3)
     p = chart.params
-    _label_axes(ax, title or f"{chart.name} ({p.modes.n_axial} axial + {p.modes.n_torsional} "
-                             f"torsional modes, p = {chart.p})\n"
+    from .chart import mode_counts
+    _label_axes(ax, title or f"{chart.name} ({mode_counts(p)}, p = {chart.p})\n"
                              + ("top: imposed surface speed, constant hook load"
                                 if p.stability.top_boundary == "speed" else
                                 f"top: top drive under its PI speed loop (kp {p.stability.speed_kp:.3g}, "
