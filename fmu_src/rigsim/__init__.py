@@ -5,9 +5,13 @@ Pieces, as in co-simulation engines:
 - :mod:`rigsim.structure`: the system of an SSP (read with ``fmpy.ssp.ssd.read_ssd``):
   components, connections, parameter sets;
 - :mod:`rigsim.validation`: every problem of a system before the run, at once;
-- :mod:`rigsim.algorithms`: Jacobi and Gauss-Seidel coupling;
-- :mod:`rigsim.observers`: recording, CSV, progress bar;
-- :mod:`rigsim.master`: the master on ``fmpy.fmi2.FMU2Slave``;
+- :mod:`rigsim.plan`: the exchange plan (which value goes where), from the system alone;
+- :mod:`rigsim.fmi_host`: FMU loading and instances on ``fmpy.fmi2.FMU2Slave``;
+- :mod:`rigsim.slots`: one component of a running master on the plan;
+- :mod:`rigsim.algorithms`: Jacobi and Gauss-Seidel coupling, stepping slots;
+- :mod:`rigsim.observers`: the observer interface, recording, progress bar, CSV;
+- :mod:`rigsim.result`: ``RigResult`` and ``CoSimulationError``;
+- :mod:`rigsim.master`: the master: initialization, stepping, observers;
 - :mod:`rigsim.ecos`: the same SSP run by the Ecos engine (its ``ecos`` command line or
   ``ecospy`` in-process);
 - :mod:`rigsim.ssp_writer`: writing SSD/SSV/SSP files.
@@ -20,13 +24,14 @@ from __future__ import annotations
 
 from .algorithms import Coupling, GaussSeidel, Jacobi
 from .master import CoSimulationError, Master, RigResult
+from .observers import Observer
 from .structure import SystemStructure, SystemStructureError, load_system
 from .validation import find_problems, resolve_parameters, validate
 
 __all__ = [
     "run_ssp", "check_ssp", "RigResult", "CoSimulationError", "SystemStructureError",
     "Master", "SystemStructure", "load_system", "validate", "find_problems",
-    "resolve_parameters", "Coupling", "Jacobi", "GaussSeidel",
+    "resolve_parameters", "Coupling", "Jacobi", "GaussSeidel", "Observer",
 ]
 
 
@@ -43,7 +48,7 @@ def check_ssp(ssp_path, parameters=None, parameter_set=None) -> None:
 
 
 def run_ssp(ssp_path, t_end, step, coupling="jacobi", parameters=None, engine="fmpy",
-            progress=None, t_start=0.0, parameter_set=None, record_every=1,
+            progress=None, t_start=0.0, parameter_set=None, record_every=1, observers=(),
             **engine_options) -> RigResult:
     """Run an SSP with a fixed communication step.
 
@@ -71,6 +76,8 @@ def run_ssp(ssp_path, t_end, step, coupling="jacobi", parameters=None, engine="f
         Name of the SSD parameter set (default: the only one).
     record_every : int
         Keep every n-th communication point.
+    observers : sequence of rigsim.observers.Observer
+        Told of the run (initialized, each step, finished); FMPy engine only.
 
     Returns
     -------
@@ -86,6 +93,8 @@ def run_ssp(ssp_path, t_end, step, coupling="jacobi", parameters=None, engine="f
         ``.result`` holds the rows before it.
     """
     engine = str(engine).lower()
+    if engine == "ecos" and observers:
+        raise ValueError("observers: the Ecos engine runs in another process; use engine='fmpy'")
     if engine == "ecos":
         from .ecos import run_ecos
         if make_coupling_name(coupling) != "jacobi":
@@ -102,7 +111,8 @@ def run_ssp(ssp_path, t_end, step, coupling="jacobi", parameters=None, engine="f
         master = Master(system, values, step, coupling)
         master.initialize(t_start, t_end)
         try:
-            return master.run(t_end, record_every=record_every, progress=progress)
+            return master.run(t_end, record_every=record_every, progress=progress,
+                              observers=observers)
         finally:
             master.terminate()
 

@@ -66,12 +66,13 @@ import sysconfig
 import tempfile
 import textwrap
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .master import CoSimulationError, RigResult
-from .structure import SystemStructureError, load_system
+from .result import CoSimulationError, RigResult
+from .structure import SystemStructureError, load_system, parse_value, split_name, variables_of
 from .timegrid import communication_steps
 from .validation import resolve_parameters, validate
 
@@ -170,15 +171,16 @@ def read_ecos_csv(path, t_start: float, step: float) -> tuple[np.ndarray, dict]:
     return t_start + iterations * step, cols
 
 
-def _failures(text: str, system) -> list[str]:
-    """FMU messages of status Error/Fatal/Discard in an Ecos debug log."""
+def _failures(text: str, system) -> list[tuple[str, str]]:
+    """(component, "[status] message") of every FMU message of status Error/Fatal/Discard
+    in an Ecos debug log."""
     out = []
     for line in text.splitlines():
         m = re.search(r"\[ecos\] \[debug\] \[(?P<who>[^\]]*)\] (?P<st>fmi2Error|fmi2Fatal|fmi2Discard) (?P<msg>.*)", line)
         if m:
             who = m.group("who")
             names = [c.name for c in system.components if who.endswith(c.source)] if system else []
-            out.append(f"{'/'.join(names) or Path(who).name}: [{m.group('st')}] {m.group('msg').strip()}")
+            out.append(('/'.join(names) or Path(who).name, f"[{m.group('st')}] {m.group('msg').strip()}"))
     return out
 
 
@@ -216,7 +218,6 @@ def _with_overrides(system, values, overrides, tmpdir) -> Path:
         existing = {e.get("name"): e for e in plist.findall("ssv:Parameter", ns)}
         for p in params:
             var = system.component(comp).variables[p.variable]
-            from .structure import parse_value
             value, _ = parse_value(var, p.value)
             typ = "Integer" if var.type == "Enumeration" else var.type
             text = (repr(value) if typ == "Real" else
@@ -325,6 +326,159 @@ def _preflight(ssp, set_name, timeout, shown, cwd, engine_tmp) -> None:
         raise EcosError(f"preflight check of {ssp} failed:\n{proc.stderr[-2000:]}")
 
 
+@dataclass
+class _EcosInput:
+    """What one Ecos run runs: the file, its parameter set, what is recorded."""
+
+    path: Path                  # the caller's SSP or FMU
+    run_path: Path              # the file given to Ecos (an SSP copy with the caller's values)
+    set_name: str | None
+    fmus: list
+    units: dict                 # "instance.variable" -> unit
+    recorded: list              # (instance, Variable) of every recorded variable
+    system: object = None       # the SystemStructure of an SSP
+
+    def instance_of(self, name: str) -> str:
+        """The instance of recorded variable ``name`` ("instance.variable")."""
+        for inst, v in self.recorded:
+            if f"{inst}.{v.name}" == name:
+                return inst
+        return split_name(name, [inst for inst, _ in self.recorded])[0]
+
+
+def _check_grid(t_start: float, t_end: float, step: float, mode: str) -> int:
+    """The number of steps of the run (ValueError: off the grid, too few for the CLI)."""
+    n_steps = communication_steps(t_start, t_end, step)
+    if mode == "cli" and n_steps < 10:
+        raise ValueError(f"{n_steps} steps: the ecos command line needs at least 10 "
+                         f"(its progress report divides by steps/10)")
+    if mode not in ("cli", "python"):
+        raise ValueError(f"mode {mode!r}: choose 'cli' or 'python'")
+    return n_steps
+
+
+def _ssp_input(path: Path, parameters, parameter_set, tmp) -> _EcosInput:
+    """Validate the SSP with the caller's values and write the copy Ecos runs."""
+    system = load_system(path)
+    try:
+        set_name, _ = system.select_parameter_set(parameter_set)
+        values = resolve_parameters(system, set_name, parameters)
+        validate(system, values)
+        run_path = _with_overrides(system, values, parameters, tmp)
+    except BaseException:
+        system.close()
+        raise
+    connected = {(k.end_component, k.end_variable) for k in system.connections}
+    return _EcosInput(
+        path=path, run_path=run_path, set_name=set_name, system=system,
+        fmus=[c.fmu_path for c in system.components if c.fmu_path is not None],
+        units={f"{c.name}.{v.name}": v.unit or "" for c in system.components for v in c.variables.values()},
+        recorded=[(c.name, v) for c in system.components for v in c.variables.values()
+                  if v.causality == "output" or (c.name, v.name) in connected])
+
+
+def _fmu_input(path: Path, parameters) -> _EcosInput:
+    """One FMU, run alone as instance ``instance``."""
+    if parameters:
+        raise ValueError("parameters for a single FMU in Ecos: wrap it in an SSP")
+    from fmpy import read_model_description
+    variables = variables_of(read_model_description(str(path), validate=False))
+    return _EcosInput(path=path, run_path=path, set_name=None, fmus=[path],
+                      units={f"instance.{n}": v.unit or "" for n, v in variables.items()},
+                      recorded=[("instance", v) for v in variables.values() if v.causality == "output"])
+
+
+def _prepare(path: Path, parameters, parameter_set, tmp) -> _EcosInput:
+    if path.suffix == ".ssp":
+        return _ssp_input(path, parameters, parameter_set, tmp)
+    if path.suffix == ".fmu":
+        return _fmu_input(path, parameters)
+    raise ValueError(f"{path}: expected an .ssp or .fmu file")
+
+
+def _cli_command(run: _EcosInput, t_start, t_end, step, parallel) -> list[str]:
+    cmd = [str(ecos_executable()), "simulate", "--path", str(run.run_path),
+           "--startTime", repr(float(t_start)), "--stopTime", repr(float(t_end) + 0.5 * step),
+           "--stepSize", repr(float(step)), "--debugLogging", "-l", "debug"]
+    if not parallel:
+        cmd.append("--noParallel")
+    if run.set_name:
+        cmd += ["--parameterSet", run.set_name]
+    return cmd
+
+
+def _raise_on_failures(log: str, run: _EcosInput) -> None:
+    """CoSimulationError if the FMUs logged a failed step (Ecos steps on)."""
+    failures = _failures(log, run.system)
+    if failures:
+        comp = failures[0][0]
+        texts = [f"{who}: {msg}" for who, msg in failures]
+        raise CoSimulationError(
+            f"Ecos: component {comp!r} reported a failed step (Ecos does not stop "
+            f"on it; the result is discarded): " + " | ".join(texts[:3]),
+            component=comp, status="fmi2Error", log=texts)
+
+
+def _run_cli(run: _EcosInput, t_start, t_end, step, parallel, out_dir, tmp, engine_tmp, timeout):
+    """``ecos simulate``: (time, values) from its CSV."""
+    out = Path(out_dir) if out_dir is not None else Path(tmp)
+    out.mkdir(parents=True, exist_ok=True)
+    env = ecos_environment(preload_python=needs_python_preload(run.fmus))
+    proc = _run_child(_cli_command(run, t_start, t_end, step, parallel), cwd=out,
+                      env=_engine_environment(env, engine_tmp), timeout=timeout)
+    log = proc.stdout + proc.stderr
+    (out / "ecos.log").write_text(log)
+    if proc.returncode != 0:
+        raise EcosError(f"ecos simulate exited with {proc.returncode}:\n"
+                        + "\n".join(log.splitlines()[-15:]))
+    _raise_on_failures(log, run)
+    time, cols = read_ecos_csv(out / (Path(run.run_path).stem + ".csv"), t_start, step)
+    names = [f"{inst}.{v.name}" for inst, v in run.recorded]
+    return time, {k: cols[k] for k in names if k in cols}
+
+
+_KINDS = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B"}
+
+
+def _run_python(run: _EcosInput, t_start, step, n_steps, tmp, engine_tmp, timeout):
+    """``ecospy.EcosSimulation`` in a subprocess: (time, values) at full precision."""
+    rec = [(c, v) for c, v in run.recorded if v.type in _KINDS]
+    cfg = dict(libtbb=str(libtbb_path()), step=float(step), ssp=str(run.run_path),
+               names=[f"{c}::{v.name}" for c, v in rec], kinds=[_KINDS[v.type] for _, v in rec],
+               t_start=float(t_start), parameter_set=run.set_name, n_steps=n_steps,
+               out=str(Path(tmp) / "out.npy"))
+    proc = _run_child([sys.executable, "-c", _PY_RUNNER, json.dumps(cfg)], cwd=tmp,
+                      env=_engine_environment(os.environ, engine_tmp), timeout=timeout)
+    if proc.returncode != 0:
+        raise EcosError("ecospy run failed:\n" + "\n".join(
+            (proc.stdout + proc.stderr).splitlines()[-15:]))
+    data = np.load(Path(tmp) / "out.npy")
+    time = t_start + np.arange(n_steps + 1) * step
+    return time, {f"{c}.{v.name}": data[:, j] for j, (c, v) in enumerate(rec)}
+
+
+def _build_result(run: _EcosInput, time, values, engine, step, wall) -> RigResult:
+    """The result, or CoSimulationError if a value is not finite."""
+    bad = [k for k, a in values.items() if not np.all(np.isfinite(a))]
+    if bad:
+        first = min(int(np.argmax(~np.isfinite(values[k]))) for k in bad)
+        when = ("from initialization (t = t0: NaN outputs in initialization mode passed "
+                "on to the inputs?)" if first == 0 else f"from t = {time[first]:.6g} s")
+        raise CoSimulationError(f"Ecos: non-finite values {when} in {', '.join(bad)}",
+                                component=run.instance_of(bad[0]), status="non-finite output")
+    return RigResult(time=time, values=values, units={k: run.units.get(k, "") for k in values},
+                     engine=engine, coupling="jacobi", step=float(step), wall_time=wall,
+                     ssp=str(run.path))
+
+
+def _remove_run_folder(tmp: str) -> None:
+    shutil.rmtree(tmp, ignore_errors=True)
+    if os.path.exists(tmp):
+        import warnings
+        warnings.warn(f"rigsim could not remove the Ecos run's temporary folder {tmp}",
+                      RuntimeWarning, stacklevel=3)
+
+
 def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 0.0,
              parameter_set: str | None = None, mode: str = "cli", out_dir=None,
              parallel: bool = False, timeout: float | None = None,
@@ -356,113 +510,30 @@ def run_ecos(path, t_end: float, step: float, parameters=None, t_start: float = 
     -------
     RigResult
         ``engine="ecos-cli"`` or ``"ecos-python"``; ``wall_time`` is the whole process.
+
+    Steps: check the grid, validate and rewrite the SSP (:func:`_prepare`), preflight,
+    run (:func:`_run_cli` or :func:`_run_python`), build the result.
     """
     import time as _time
 
     path = Path(path).resolve()
-    n_steps = communication_steps(t_start, t_end, step)
-    if mode == "cli" and n_steps < 10:
-        raise ValueError(f"{n_steps} steps: the ecos command line needs at least 10 "
-                         f"(its progress report divides by steps/10)")
-    if mode not in ("cli", "python"):
-        raise ValueError(f"mode {mode!r}: choose 'cli' or 'python'")
+    n_steps = _check_grid(t_start, t_end, step, mode)
     tmp = tempfile.mkdtemp(prefix="rigsim_ecos_")
     engine_tmp = Path(tmp) / "tmp"       # TMPDIR of the engine: its ecos_ssp_<uuid> folders
     engine_tmp.mkdir()
-    system = None
+    run = None
     try:
-        if path.suffix == ".ssp":
-            system = load_system(path)
-            set_name, _ = system.select_parameter_set(parameter_set)
-            values = resolve_parameters(system, set_name, parameters)
-            validate(system, values)
-            run_path = _with_overrides(system, values, parameters, tmp)
-            if preflight:
-                _preflight(run_path, set_name, timeout, path, tmp, engine_tmp)
-            fmus = [c.fmu_path for c in system.components if c.fmu_path is not None]
-            units = {f"{c.name}.{v.name}": v.unit or "" for c in system.components
-                     for v in c.variables.values()}
-            recorded = [(c.name, v) for c in system.components for v in c.variables.values()
-                        if v.causality == "output" or (c.name, v.name) in
-                        {(k.end_component, k.end_variable) for k in system.connections}]
-        elif path.suffix == ".fmu":
-            if parameters:
-                raise ValueError("parameters for a single FMU in Ecos: wrap it in an SSP")
-            from fmpy import read_model_description
-            from .structure import _variables
-            set_name, run_path, fmus = None, path, [path]
-            variables = _variables(read_model_description(str(path), validate=False))
-            units = {f"instance.{n}": v.unit or "" for n, v in variables.items()}
-            recorded = [("instance", v) for v in variables.values() if v.causality == "output"]
-        else:
-            raise ValueError(f"{path}: expected an .ssp or .fmu file")
-
+        run = _prepare(path, parameters, parameter_set, tmp)
+        if preflight and run.system is not None:
+            _preflight(run.run_path, run.set_name, timeout, path, tmp, engine_tmp)
         start = _time.perf_counter()
         if mode == "cli":
-            out = Path(out_dir) if out_dir is not None else Path(tmp)
-            out.mkdir(parents=True, exist_ok=True)
-            cmd = [str(ecos_executable()), "simulate", "--path", str(run_path),
-                   "--startTime", repr(float(t_start)), "--stopTime", repr(float(t_end) + 0.5 * step),
-                   "--stepSize", repr(float(step)), "--debugLogging", "-l", "debug"]
-            if not parallel:
-                cmd.append("--noParallel")
-            if set_name:
-                cmd += ["--parameterSet", set_name]
-            env = ecos_environment(preload_python=needs_python_preload(fmus))
-            proc = _run_child(cmd, cwd=out, env=_engine_environment(env, engine_tmp), timeout=timeout)
-            wall = _time.perf_counter() - start
-            log = proc.stdout + proc.stderr
-            (out / "ecos.log").write_text(log)
-            if proc.returncode != 0:
-                raise EcosError(f"ecos simulate exited with {proc.returncode}:\n"
-                                + "\n".join(log.splitlines()[-15:]))
-            failures = _failures(log, system)
-            if failures:
-                comp = failures[0].split(":", 1)[0]
-                raise CoSimulationError(
-                    f"Ecos: component {comp!r} reported a failed step (Ecos does not stop "
-                    f"on it; the result is discarded): " + " | ".join(failures[:3]),
-                    component=comp, status="fmi2Error", log=failures)
-            csv_path = out / (Path(run_path).stem + ".csv")
-            time, cols = read_ecos_csv(csv_path, t_start, step)
-            values = {}
-            for comp, v in recorded:
-                key = f"{comp}.{v.name}"
-                if key in cols:
-                    values[key] = cols[key]
-            engine = "ecos-cli"
+            time, values = _run_cli(run, t_start, t_end, step, parallel, out_dir, tmp, engine_tmp, timeout)
         else:
-            kinds = {"Real": "R", "Integer": "I", "Enumeration": "I", "Boolean": "B"}
-            rec = [(c, v) for c, v in recorded if v.type in kinds]
-            cfg = dict(libtbb=str(libtbb_path()), step=float(step), ssp=str(run_path),
-                       names=[f"{c}::{v.name}" for c, v in rec],
-                       kinds=[kinds[v.type] for _, v in rec], t_start=float(t_start),
-                       parameter_set=set_name, n_steps=n_steps, out=str(Path(tmp) / "out.npy"))
-            proc = _run_child([sys.executable, "-c", _PY_RUNNER, json.dumps(cfg)], cwd=tmp,
-                              env=_engine_environment(os.environ, engine_tmp), timeout=timeout)
-            wall = _time.perf_counter() - start
-            if proc.returncode != 0:
-                raise EcosError("ecospy run failed:\n" + "\n".join(
-                    (proc.stdout + proc.stderr).splitlines()[-15:]))
-            data = np.load(Path(tmp) / "out.npy")
-            time = t_start + np.arange(n_steps + 1) * step
-            values = {f"{c}.{v.name}": data[:, j] for j, (c, v) in enumerate(rec)}
-            engine = "ecos-python"
-        bad = [k for k, a in values.items() if not np.all(np.isfinite(a))]
-        if bad:
-            first = min(int(np.argmax(~np.isfinite(values[k]))) for k in bad)
-            when = ("from initialization (t = t0: NaN outputs in initialization mode passed "
-                    "on to the inputs?)" if first == 0 else f"from t = {time[first]:.6g} s")
-            raise CoSimulationError(f"Ecos: non-finite values {when} in {', '.join(bad)}",
-                                    component=bad[0].split(".", 1)[0], status="non-finite output")
-        return RigResult(time=time, values=values, units={k: units.get(k, "") for k in values},
-                         engine=engine, coupling="jacobi", step=float(step), wall_time=wall,
-                         ssp=str(path))
+            time, values = _run_python(run, t_start, step, n_steps, tmp, engine_tmp, timeout)
+        wall = _time.perf_counter() - start
+        return _build_result(run, time, values, f"ecos-{mode}", step, wall)
     finally:
-        if system is not None:
-            system.close()
-        shutil.rmtree(tmp, ignore_errors=True)
-        if os.path.exists(tmp):
-            import warnings
-            warnings.warn(f"rigsim could not remove the Ecos run's temporary folder {tmp}",
-                          RuntimeWarning, stacklevel=2)
+        if run is not None and run.system is not None:
+            run.system.close()
+        _remove_run_folder(tmp)

@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from .structure import split_name
+
 __all__ = ["SspWriter"]
 
 NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
@@ -122,9 +124,12 @@ class SspWriter:
         raise KeyError(f"no component {component!r}")
 
     def connect(self, start: str, end: str) -> None:
-        """Connect ``"instance.output"`` to ``"instance.input"`` (split at the first dot)."""
-        sc, _, sv = start.partition(".")
-        ec, _, ev = end.partition(".")
+        """Connect ``"instance.output"`` to ``"instance.input"`` (the instance: the longest
+        name of the components added so far that the text starts with, see
+        :func:`rigsim.structure.split_name`)."""
+        names = [c.name for c in self.components]
+        sc, sv = split_name(start, names)
+        ec, ev = split_name(end, names)
         self.connections.append((sc, sv, ec, ev))
 
     # -- XML ----------------------------------------------------------------------------

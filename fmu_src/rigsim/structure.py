@@ -26,6 +26,8 @@ __all__ = [
     "load_system",
     "parse_value",
     "choice_codes",
+    "split_name",
+    "variables_of",
 ]
 
 
@@ -131,6 +133,22 @@ class ParameterValue:
     value: Any  # str as written in the SSV, or a Python value
     unit: str | None
     origin: str  # e.g. "parameter set 'rig' (resources/pi.ssv)" or "caller"
+
+
+def split_name(name: str, instances) -> tuple[str, str]:
+    """``"instance.variable"`` as ``(instance, variable)``, the instance being the longest
+    of ``instances`` that ``name`` starts with (followed by a dot): instance names may
+    contain dots (``"rig.a"``) and so may variable names (``"top_drive.mode"``). A name
+    that starts with none of them is split at its first dot (so that a check can say
+    which instance it does not know).
+    """
+    name = str(name)
+    known = [i for i in instances if name.startswith(f"{i}.") and len(name) > len(i) + 1]
+    if known:
+        inst = max(known, key=len)
+        return inst, name[len(inst) + 1:]
+    inst, _, var = name.partition(".")
+    return inst, var
 
 
 _CODES = re.compile(r"\(codes: (\d+ = [^,()]+(?:, \d+ = [^,()]+)*)\)")
@@ -279,7 +297,8 @@ class SystemStructure:
         self.close()
 
 
-def _variables(md) -> dict[str, Variable]:
+def variables_of(md) -> dict[str, Variable]:
+    """Name -> :class:`Variable` of every variable of a model description."""
     out = {}
     for v in md.modelVariables:
         unit = v.unit
@@ -340,7 +359,7 @@ def load_system(ssp_path: str | Path) -> SystemStructure:
             try:
                 md = read_model_description(str(fmu), validate=False)
                 comp.model_description = md
-                comp.variables = _variables(md)
+                comp.variables = variables_of(md)
                 if md.fmiVersion != "2.0" or md.coSimulation is None:
                     comp.load_problem = (f"component {c.name!r}: {c.source} is not an FMI 2.0 "
                                          f"co-simulation FMU (fmiVersion {md.fmiVersion})")

@@ -15,7 +15,7 @@ initialization, see :mod:`rigsim.master`) to the same kind of error.
 """
 from __future__ import annotations
 
-from .structure import ParameterValue, SystemStructure, SystemStructureError, parse_value
+from .structure import ParameterValue, SystemStructure, SystemStructureError, parse_value, split_name
 
 __all__ = ["find_problems", "validate", "resolve_parameters"]
 
@@ -33,13 +33,15 @@ def resolve_parameters(system: SystemStructure, parameter_set: str | None = None
     Parameters
     ----------
     parameters : dict, optional
-        ``{"instance.variable": value}``; the instance is the text before the first
-        dot (variable names may contain dots: ``"drillstring.top_drive.mode"``).
+        ``{"instance.variable": value}``; the instance is the longest component name
+        the key starts with (:func:`~rigsim.structure.split_name`: instance and variable
+        names may both contain dots, ``"rig.a.top_drive.mode"``).
     """
     _, values = system.select_parameter_set(parameter_set)
     merged: dict[tuple[str, str], ParameterValue] = {(v.component, v.variable): v for v in values}
+    names = [c.name for c in system.components]
     for key, value in (parameters or {}).items():
-        comp, _, var = str(key).partition(".")
+        comp, var = split_name(key, names)
         merged[(comp, var)] = ParameterValue(component=comp, variable=var, type=None,
                                              value=value, unit=None, origin="caller")
     return list(merged.values())
