@@ -17,14 +17,19 @@ a task (pickling, a round trip through the scheduler: of order 1-10 ms) stays fa
 5 % of the work of a chunk (one run is 0.05-0.5 s).  Only about two chunks per worker are
 in flight at a time; the next is submitted as one completes.
 
-Failures: a worker process that dies (killed, out of memory, ``os._exit``) breaks a process
-pool; the chunks in flight are then re-run in a new pool, one at a time (any of them may
-be the culprit; only a chunk that breaks the pool while running alone is charged an
-attempt).  On Dask the scheduler
-itself re-runs the tasks of a lost worker; a task that killed :data:`MAX_ATTEMPTS` workers
-(``KilledWorker``) is re-submitted too.  A chunk that fails :data:`MAX_ATTEMPTS` times is
-handed to ``on_lost`` (the study records its items as failed) instead of failing the
-study.  Exceptions raised by the chunk function itself (bugs) propagate.
+Failures (:class:`ChunkScheduler`): a worker lost is recognised by the exception types of
+the backend in use (:attr:`Backend.broken_pool_errors`: ``BrokenProcessPool`` of a process
+pool; :attr:`Backend.worker_lost_errors`: Dask's ``KilledWorker``; a cancelled future is no
+worker loss).  A worker process that dies (killed, out of memory, ``os._exit``) breaks a
+process pool: the pool is renewed and the chunks that were in flight re-run in it one at a
+time (any of them may be the culprit).  On Dask the scheduler itself re-runs the tasks of a
+lost worker; a task that killed several workers fails with ``KilledWorker``.  A chunk that
+loses its worker alone (or by ``KilledWorker``) is split into single items, each run alone;
+an item that loses its worker alone :data:`MAX_ATTEMPTS` times is handed to ``on_lost``
+(the study records it as lost, and a rerun retries it) instead of failing the study.
+Nothing is ever run in the calling process but by the serial backend.  Exceptions raised
+by the chunk function itself (bugs) propagate.  What happens is logged (``logging``,
+logger ``drillstring_stability.executors``, level WARNING).
 
 Each worker process imports the model once; :func:`drillstring.model.modal_basis` is cached
 per process, so a worker builds a string's modal basis once for all its runs.
@@ -33,18 +38,22 @@ This module knows nothing about drill strings.
 """
 from __future__ import annotations
 
+import logging
 import math
 import multiprocessing
 import os
 import sys
+from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
+log = logging.getLogger(__name__)
+
 __all__ = ["Backend", "BackendError", "SerialExecutor", "serial_backend", "process_backend",
-           "dask_backend", "local_dask_backend", "open_backend", "chunk_size_for", "make_chunks",
-           "run_chunked", "MAX_CHUNK", "MAX_ATTEMPTS", "DEFAULT_CONNECT_TIMEOUT", "DASK_MISSING"]
+           "dask_backend", "local_dask_backend", "open_backend", "as_backend", "chunk_size_for",
+           "make_chunks", "run_chunked", "ChunkScheduler", "MAX_CHUNK", "MAX_ATTEMPTS", "DEFAULT_CONNECT_TIMEOUT", "DASK_MISSING"]
 
 #: most items in one chunk (a chunk of 30 s runs is then about 10 s of work)
 MAX_CHUNK = 32
@@ -84,8 +93,11 @@ class Backend:
 
     ``workers`` is the number of tasks it runs at once (for chunking); ``kind`` one of
     ``"serial"``, ``"processes"``, ``"dask"``, ``"executor"`` (a user's executor);
-    ``renew`` (when set) replaces a broken executor by a fresh one.  Use it as a context
-    manager, or call :meth:`close`.
+    ``factory`` (when set) makes a fresh executor when this one breaks (:meth:`renew`).
+    How it loses workers, by exception type: ``broken_pool_errors``, the whole executor
+    broke (a process of a process pool died: ``BrokenProcessPool``); ``worker_lost_errors``,
+    one task's worker was lost (Dask's ``KilledWorker``). Use it as a context manager, or
+    call :meth:`close`.
     """
 
     executor: Executor
@@ -94,6 +106,8 @@ class Backend:
     description: str
     factory: Callable[[], Executor] | None = None
     closers: list = field(default_factory=list)
+    broken_pool_errors: tuple = ()
+    worker_lost_errors: tuple = ()
 
     def renew(self) -> bool:
         """Replace a broken executor (a process pool whose worker died); False if impossible."""
@@ -144,12 +158,18 @@ def process_backend(workers: int) -> Backend:
     """A pool of ``workers`` spawned processes (spawn: no fork of a threaded parent)."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise BackendError(f"--workers = {workers!r}: must be an integer >= 1")
+    factory = _spawn_pool_factory(workers)
+    return Backend(factory(), workers, "processes", f"{workers} local processes", factory=factory,
+                   broken_pool_errors=(BrokenProcessPool,))
+
+
+def _spawn_pool_factory(workers: int) -> Callable[[], Executor]:
     ctx = multiprocessing.get_context("spawn")
 
     def factory() -> Executor:
         return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 
-    return Backend(factory(), workers, "processes", f"{workers} local processes", factory=factory)
+    return factory
 
 
 def _import_distributed():
@@ -165,8 +185,9 @@ def _client_backend(client, description: str, closers: list) -> Backend:
         nthreads = sum(client.nthreads().values())
     except Exception:  # noqa: BLE001 - a scheduler without workers yet
         nthreads = 0
+    from distributed import KilledWorker
     return Backend(client.get_executor(pure=False), max(1, nthreads), "dask", description,
-                   closers=closers)
+                   closers=closers, worker_lost_errors=(KilledWorker,))
 
 
 def dask_backend(address: str, timeout: float = DEFAULT_CONNECT_TIMEOUT) -> Backend:
@@ -214,16 +235,24 @@ def open_backend(workers: int | None = None, scheduler: str | None = None,
     return serial_backend()
 
 
-def _as_backend(executor) -> Backend:
+def as_backend(executor=None, workers: int | None = None) -> Backend:
+    """The :class:`Backend` of ``executor``: None is the serial backend, a Backend is
+    itself, any :class:`concurrent.futures.Executor` is wrapped (``workers``, the tasks it
+    runs at once, for chunking: default the number of CPUs). A plain
+    :class:`~concurrent.futures.ProcessPoolExecutor` that breaks is replaced by a fresh
+    pool of ``workers`` spawned processes."""
     if executor is None:
         return serial_backend()
     if isinstance(executor, Backend):
         return executor
-    if isinstance(executor, Executor):
-        workers = getattr(executor, "_max_workers", None) or os.cpu_count() or 1
-        return Backend(executor, int(workers), "executor", type(executor).__name__)
-    raise TypeError(f"executor must be a concurrent.futures.Executor or a Backend, got "
-                    f"{type(executor).__name__}")
+    if not isinstance(executor, Executor):
+        raise TypeError(f"executor must be a concurrent.futures.Executor or a Backend, got "
+                        f"{type(executor).__name__}")
+    workers = int(workers or os.cpu_count() or 1)
+    if isinstance(executor, ProcessPoolExecutor):
+        return Backend(executor, workers, "executor", type(executor).__name__,
+                       factory=_spawn_pool_factory(workers), broken_pool_errors=(BrokenProcessPool,))
+    return Backend(executor, workers, "executor", type(executor).__name__)
 
 
 # --------------------------------------------------------------------------------------
@@ -241,15 +270,171 @@ def make_chunks(items: Sequence, size: int) -> list[list]:
     return [list(items[i:i + size]) for i in range(0, len(items), size)]
 
 
-def _is_broken(fut: Future) -> bool:
-    return fut.done() and not fut.cancelled() and isinstance(fut.exception(), BrokenProcessPool)
+@dataclass
+class _Chunk:
+    """Positions of items run as one task; ``attempts``: times it lost its worker while
+    running alone; ``suspect``: it may have killed a worker, so it runs alone."""
+
+    indices: list[int]
+    attempts: int = 0
+    suspect: bool = False
 
 
-def _is_worker_loss(exc: BaseException) -> bool:
-    if isinstance(exc, BrokenProcessPool):
-        return True
-    name = type(exc).__name__
-    return name in ("KilledWorker", "CommClosedError", "FutureCancelledError", "CancelledError")
+class ChunkScheduler:
+    """Chunks of items on a :class:`Backend`, through three transitions.
+
+    * **submit**: fill the window (about two chunks per worker) from the queue; a
+      *suspect* chunk runs alone (nothing else in flight).
+    * **done**: a completed chunk's results are kept; a chunk whose worker was lost
+      (the backend's ``worker_lost_errors``, e.g. Dask's ``KilledWorker``) is *lost*; any
+      other exception (a bug in the chunk function, a cancelled future) propagates.
+    * **pool broken** (the backend's ``broken_pool_errors``: a process of a process pool
+      died, every future in flight fails): the results that came are kept, the chunks in
+      flight become suspects (any of them may be the culprit), the executor is renewed.
+      A chunk that breaks the pool while running alone is *lost*.
+
+    A lost chunk of several items is split into single items, each a suspect; a lost
+    single item is re-run alone, and after ``max_attempts`` such losses it is given up
+    (``on_lost`` gives its results; without ``on_lost``, RuntimeError). Nothing runs in
+    this process unless the backend is this process (the serial backend).
+    """
+
+    def __init__(self, func: Callable[[list], list], items: list, backend: Backend, size: int, *,
+                 on_chunk=None, on_lost=None, max_attempts: int = MAX_ATTEMPTS, bar=None):
+        self.func, self.items, self.backend = func, items, backend
+        self.on_chunk, self.on_lost, self.max_attempts, self.bar = on_chunk, on_lost, max_attempts, bar
+        self.results: list[Any] = [None] * len(items)
+        self.queue: deque[_Chunk] = deque(_Chunk(c) for c in make_chunks(list(range(len(items))), size))
+        self.in_flight: dict[Future, _Chunk] = {}
+        self.window = max(1, 2 * backend.workers)
+        self.breaks_in_a_row = 0          # pool breaks with no result in between
+
+    # -- the loop -----------------------------------------------------------------------
+    def run(self) -> list:
+        """Run every chunk; the results in item order."""
+        try:
+            while self.queue or self.in_flight:
+                self.submit()
+                if self.in_flight:
+                    self.wait_for_one()
+        finally:
+            for fut in self.in_flight:
+                fut.cancel()
+            if self.bar is not None:
+                self.bar.close()
+        return self.results
+
+    def _may_submit(self) -> bool:
+        if not self.queue or len(self.in_flight) >= self.window:
+            return False
+        if not self.in_flight:
+            return True
+        return not self.queue[0].suspect and not any(c.suspect for c in self.in_flight.values())
+
+    def submit(self) -> None:
+        """Fill the window from the queue (a suspect alone)."""
+        while self._may_submit():
+            chunk = self.queue.popleft()
+            try:
+                fut = self.backend.executor.submit(self.func, [self.items[i] for i in chunk.indices])
+            except self.backend.broken_pool_errors as exc:      # broken before this chunk ran
+                self.queue.appendleft(chunk)
+                self.pool_broken(exc)
+                return
+            self.in_flight[fut] = chunk
+
+    def wait_for_one(self) -> None:
+        done, _ = wait(list(self.in_flight), return_when=FIRST_COMPLETED)
+        for fut in done:
+            if not fut.cancelled() and isinstance(fut.exception(), self.backend.broken_pool_errors):
+                self.pool_broken(fut.exception())
+                return
+        for fut in sorted(done, key=lambda f: self.in_flight[f].indices[0]):
+            self.done(fut)
+
+    # -- transitions --------------------------------------------------------------------
+    def done(self, fut: Future) -> None:
+        """A chunk completed: its results, or its worker was lost."""
+        chunk = self.in_flight.pop(fut)
+        try:
+            res = fut.result()
+        except self.backend.worker_lost_errors as exc:
+            self.lost(chunk, exc)
+            return
+        self.finish(chunk, res)
+
+    def pool_broken(self, exc: BaseException) -> None:
+        """The executor broke: keep what came, the chunks in flight become suspects."""
+        flights = sorted(self.in_flight.items(), key=lambda fc: fc[1].indices[0])
+        wait([f for f, _ in flights])             # a broken pool fails all it holds
+        self.in_flight.clear()
+        self.breaks_in_a_row += 1
+        failed = [chunk for fut, chunk in flights if not self._collect(fut, chunk)]
+        if len(flights) == 1 and failed:
+            self.lost(failed[0], exc)             # it broke the pool running alone
+        else:
+            for chunk in reversed(failed):
+                chunk.suspect = True
+                self.queue.appendleft(chunk)
+        if failed:
+            log.warning("a worker process died (%s); re-running %d chunk(s) one at a time in a "
+                        "new pool", type(exc).__name__, len(failed))
+        self._renew(exc)
+
+    def _collect(self, fut: Future, chunk: _Chunk) -> bool:
+        """Keep the results of a chunk that completed before its pool broke (True)."""
+        if fut.cancelled():
+            return False
+        error = fut.exception()
+        if error is None:
+            self.finish(chunk, fut.result())
+            return True
+        if not isinstance(error, self.backend.broken_pool_errors + self.backend.worker_lost_errors):
+            raise error
+        return False
+
+    def _renew(self, exc: BaseException) -> None:
+        """A fresh executor, or (none to be had) every queued chunk given up."""
+        limit = self.max_attempts * max(1, len(self.items))    # a pool that never runs anything
+        if self.breaks_in_a_row <= limit and self.backend.renew():
+            return
+        reason = (f"the executor broke ({type(exc).__name__}: {exc}) and "
+                  + ("cannot be renewed" if self.backend.factory is None
+                     else f"broke {self.breaks_in_a_row} times without a result"))
+        while self.queue:
+            self.give_up(self.queue.popleft(), reason)
+
+    def lost(self, chunk: _Chunk, exc: BaseException) -> None:
+        """``chunk`` lost its worker: split it, re-run it alone, or give it up."""
+        if len(chunk.indices) > 1:
+            self.queue.extendleft(_Chunk([i], suspect=True) for i in reversed(chunk.indices))
+            return
+        chunk.attempts += 1
+        if chunk.attempts < self.max_attempts:
+            chunk.suspect = True
+            self.queue.appendleft(chunk)
+            return
+        self.give_up(chunk, f"gave up after {chunk.attempts} attempts: the worker running this "
+                            f"chunk was lost ({type(exc).__name__}: {exc})")
+
+    def give_up(self, chunk: _Chunk, reason: str) -> None:
+        """Record ``chunk`` through ``on_lost`` (RuntimeError without it)."""
+        if self.on_lost is None:
+            raise RuntimeError(reason)
+        log.warning("%d item(s) given up: %s", len(chunk.indices), reason)
+        self.finish(chunk, self.on_lost([self.items[i] for i in chunk.indices], reason), lost=True)
+
+    def finish(self, chunk: _Chunk, res: list, lost: bool = False) -> None:
+        if len(res) != len(chunk.indices):
+            raise RuntimeError(f"chunk function returned {len(res)} results for {len(chunk.indices)} items")
+        for i, r in zip(chunk.indices, res):
+            self.results[i] = r
+        if not lost:
+            self.breaks_in_a_row = 0
+        if self.on_chunk is not None:
+            self.on_chunk([self.items[i] for i in chunk.indices], list(res))
+        if self.bar is not None:
+            self.bar.update(len(chunk.indices))
 
 
 def run_chunked(func: Callable[[list], list], items: Sequence, executor=None, *,
@@ -266,132 +451,30 @@ def run_chunked(func: Callable[[list], list], items: Sequence, executor=None, *,
         Module-level (picklable); returns one result per item of its chunk.
     items : sequence
     executor : Backend, concurrent.futures.Executor or None (serial)
+        See :func:`as_backend`.
     chunk_size : int, optional
         Default :func:`chunk_size_for`.
     on_chunk : callable(chunk, results), optional
         Called in this process as each chunk completes (e.g. to append to a results file).
     on_lost : callable(chunk, reason) -> list of results, optional
-        Results for a chunk given up after ``max_attempts`` lost workers (default: raise).
+        Results for items given up after ``max_attempts`` lost workers (default: raise).
     progress : bool
         tqdm bar over items (if tqdm is installed).
 
-    A :class:`Backend` from :func:`process_backend` is renewed when a worker dies; a plain
-    executor that breaks cannot be, and the remaining chunks then run in this process.
+    Lost workers are handled by :class:`ChunkScheduler`: a broken pool is renewed, the
+    chunks that were in flight re-run alone, a chunk that kills its worker alone is split
+    into single items, an item that keeps killing its worker is given up; nothing runs in
+    this process (unless the backend is serial).
     """
-    backend = _as_backend(executor)
+    backend = as_backend(executor)
     items = list(items)
-    results: list[Any] = [None] * len(items)
     if not items:
-        return results
+        return []
     size = chunk_size or chunk_size_for(len(items), backend.workers, backend.kind)
-    chunks = make_chunks(list(range(len(items))), size)
-    attempts = [0] * len(chunks)
-    pending = list(range(len(chunks)))          # chunk ids not yet submitted
-    pending.reverse()
-    window = max(1, 2 * backend.workers)
-    bar = _bar(len(items), progress, desc, backend.description)
-    in_flight: dict[Future, int] = {}
-
-    def finish(cid: int, res: list) -> None:
-        idx = chunks[cid]
-        if len(res) != len(idx):
-            raise RuntimeError(f"chunk function returned {len(res)} results for {len(idx)} items")
-        for i, r in zip(idx, res):
-            results[i] = r
-        suspects.discard(cid)
-        if on_chunk is not None:
-            on_chunk([items[i] for i in idx], list(res))
-        if bar is not None:
-            bar.update(len(idx))
-
-    def retry(cid: int, exc: BaseException) -> None:
-        attempts[cid] += 1
-        if attempts[cid] < max_attempts:
-            pending.append(cid)
-            return
-        reason = (f"gave up after {attempts[cid]} attempts: the worker running this chunk "
-                  f"was lost ({type(exc).__name__}: {exc})")
-        if on_lost is None:
-            raise RuntimeError(reason) from exc
-        finish(cid, on_lost([items[i] for i in chunks[cid]], reason))
-
-    # chunks that were in flight when a process pool broke: any of them may have killed
-    # the worker, so they are re-run one at a time; only a chunk that breaks the pool while
-    # running alone is charged an attempt (the others are not blamed for it)
-    suspects: set[int] = set()
-    try:
-        while pending or in_flight:
-            while pending and len(in_flight) < window:
-                if suspects:
-                    if in_flight:
-                        break
-                    cid = next(c for c in reversed(pending) if c in suspects)
-                    pending.remove(cid)
-                else:
-                    cid = pending.pop()
-                try:
-                    fut = backend.executor.submit(func, [items[i] for i in chunks[cid]])
-                except (BrokenProcessPool, RuntimeError) as exc:
-                    # a pool broken before this submit: renew it, else finish here
-                    pending.append(cid)
-                    if not backend.renew():
-                        _warn(f"executor unusable ({exc}); finishing {len(pending)} chunk(s) here")
-                        backend = serial_backend()
-                    break
-                in_flight[fut] = cid
-                if cid in suspects:
-                    break
-            if not in_flight:
-                continue
-            done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-            if any(_is_broken(f) for f in done):
-                # a worker process died: every future of the pool fails
-                failed = []
-                alone = len(in_flight) == 1
-                for fut in sorted(in_flight, key=lambda f: in_flight[f]):
-                    cid = in_flight[fut]
-                    try:
-                        res = fut.result()
-                    except BaseException as exc:  # noqa: BLE001
-                        if not _is_worker_loss(exc):
-                            raise
-                        failed.append((cid, exc))
-                        continue
-                    finish(cid, res)
-                in_flight.clear()
-                for cid, exc in failed:
-                    if alone:
-                        retry(cid, exc)         # re-queued, or given up (finish)
-                    else:
-                        pending.append(cid)
-                    if cid in pending:
-                        suspects.add(cid)
-                _warn(f"a worker process died; re-running {len(failed)} chunk(s) in a new pool")
-                if not backend.renew():
-                    _warn("the executor cannot be renewed; finishing the study in this process")
-                    backend = serial_backend()
-                    window = 1
-                continue
-            for fut in sorted(done, key=lambda f: in_flight[f]):
-                cid = in_flight.pop(fut)
-                try:
-                    res = fut.result()
-                except BaseException as exc:  # noqa: BLE001
-                    if not _is_worker_loss(exc):
-                        raise
-                    retry(cid, exc)
-                    continue
-                finish(cid, res)
-    finally:
-        if bar is not None:
-            bar.close()
-        for fut in in_flight:
-            fut.cancel()
-    return results
-
-
-def _warn(message: str) -> None:
-    print(f"drillstring_stability: {message}", file=sys.stderr)
+    scheduler = ChunkScheduler(func, items, backend, size, on_chunk=on_chunk, on_lost=on_lost,
+                               max_attempts=max_attempts,
+                               bar=_bar(len(items), progress, desc, backend.description))
+    return scheduler.run()
 
 
 def _bar(total: int, enabled: bool, desc: str, where: str):

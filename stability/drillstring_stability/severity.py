@@ -360,7 +360,7 @@ def run_points(points: Sequence[DrillStringParams | None], settings: RunSettings
         resumed = len(keep)
         st.rewrite(keep)
         todo = remaining
-    backend = executors._as_backend(executor)
+    backend = executors.as_backend(executor)
 
     def on_chunk(chunk, recs):
         if st is not None:
