@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import time as _time
 
+import numpy as np
 from fmpy.fmi1 import FMICallException
 
 from .algorithms import make_coupling
@@ -109,8 +110,6 @@ class Master:
 
     def _bind(self) -> None:
         """The value vectors and a slot of each instance on them."""
-        import numpy as np
-
         self.real = np.zeros(self.plan.n_real)
         self.ints = np.zeros(self.plan.n_int, dtype=np.int32)
         self._slots = [Slot(inst, self.plan.slot(i), self.real, self.ints)
