@@ -8,8 +8,9 @@
 Steps:
 
 1. stage ``fmu_src/drillstring_fmu.py``, the ``drillstring`` package, the shared
-   ``fmi_plumbing`` and ``value_ranges`` packages, ``drillstring_stability`` (all
-   without ``__pycache__``) and
+   ``fmi_plumbing`` and ``value_ranges`` packages, of ``drillstring_stability`` the
+   modules its margin outputs import (:data:`STABILITY_MODULES`; all without
+   ``__pycache__``) and
    ``build/fmu_requirements.txt`` (as ``requirements.txt``) in a temporary directory;
 2. warm numba's cache: a subprocess whose ``sys.path`` starts with the staged copy
    runs the slave through a short life cycle (initialization, steps, FMU state), so
@@ -49,6 +50,10 @@ PACKAGE = ROOT / "fmu_src" / "drillstring"
 PLUMBING = ROOT / "fmu_src" / "fmi_plumbing"
 VALUE_RANGES = ROOT / "fmu_src" / "value_ranges"             # the schema's checks (drillstring.params)
 STABILITY = ROOT / "stability" / "drillstring_stability"   # margin outputs (growth_rate)
+#: the modules of drillstring_stability the FMU ships: the import closure of
+#: drillstring_stability.margin (the point analysis and the semi-discretization), not its
+#: CLI, reports, charts, studies or executors (tests/test_fmu.py checks both)
+STABILITY_MODULES = ("__init__.py", "analysis.py", "margin.py", "semidiscretization.py")
 REQUIREMENTS = Path(__file__).resolve().with_name("fmu_requirements.txt")
 DOC = ROOT / "docs" / "fmu.md"
 DEST = ROOT / "drillstring.fmu"
@@ -147,8 +152,9 @@ def sources() -> list[Path]:
     """The files drillstring.fmu is built from: a build older than any of them is stale
     (``build/build_rig.py`` and the tests rebuild it then)."""
     files = [SLAVE, REQUIREMENTS, DOC, Path(__file__).resolve(), *native.sources()]
-    for package in (PACKAGE, PLUMBING, VALUE_RANGES, STABILITY):
+    for package in (PACKAGE, PLUMBING, VALUE_RANGES):
         files += [p for p in package.rglob("*.py") if "__pycache__" not in p.parts]
+    files += [STABILITY / name for name in STABILITY_MODULES]
     return [p for p in files if p.is_file()]
 
 
@@ -156,7 +162,9 @@ def stage_sources(stage: Path, package: Path, slave: Path) -> None:
     shutil.copytree(package, stage / "drillstring", ignore=_IGNORE)
     shutil.copytree(PLUMBING, stage / "fmi_plumbing", ignore=_IGNORE)
     shutil.copytree(VALUE_RANGES, stage / "value_ranges", ignore=_IGNORE)
-    shutil.copytree(STABILITY, stage / "drillstring_stability", ignore=_IGNORE)
+    (stage / "drillstring_stability").mkdir()
+    for name in STABILITY_MODULES:
+        shutil.copy2(STABILITY / name, stage / "drillstring_stability" / name)
     shutil.copy2(slave, stage / slave.name)
     shutil.copy2(REQUIREMENTS, stage / "requirements.txt")
 

@@ -10,7 +10,7 @@ Inputs: ``drillstring.fmu`` (``build/build_fmu.py``; built if missing) and the c
 FMUs in ``out/rig/`` (``build/build_controllers.py``; built if missing). Each SSP holds
 ``SystemStructure.ssd``, one ``resources/<component>.ssv`` per component (parameter set
 ``rig``: the tunings of ``rig_control.tuning``, the scenario's tables as Real breakpoints,
-the string's modes as Integer codes) and the FMUs; see :mod:`rigsim.rig` for the layout.
+the string's modes as Integer codes) and the FMUs; see :mod:`drillrig` for the layout.
 The SSPs are portable: only Real, Integer and Boolean values, OMSimulator's fixed-step
 annotation in the SSD, and the SSD's description says how to ask Ecos for the set
 (``ecos simulate --path rig_pi.ssp --parameterSet rig ...``). ``out/`` is git-ignored.
@@ -58,7 +58,7 @@ def _stale(fmu: Path, sources) -> bool:
 def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False) -> dict:
     """Paths of every FMU the rig uses (the advisor's too if asked), building the ones that
     are missing or older than their sources."""
-    from rigsim.rig import FMU_FILES
+    from drillrig import FMU_FILES
 
     if not advisor:
         FMU_FILES = {k: v for k, v in FMU_FILES.items() if k != "advisor"}
@@ -78,7 +78,7 @@ def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False) -> 
 def build(dest: Path = OUT, scenarios=("drill",), suffix_default=False, check=False,
           fmu_dir: Path = OUT, drillstring_fmu: Path = DRILLSTRING_FMU) -> list[Path]:
     """Write one SSP per controller and scenario; returns their paths."""
-    from rigsim.rig import CONTROLLERS, write_rig_ssp
+    from drillrig import CONTROLLERS, write_rig_ssp
 
     fmus = ensure_fmus(Path(fmu_dir), Path(drillstring_fmu))
     written = []

@@ -7,7 +7,7 @@ e.g. ``mud.k_f = 2.5`` or a whole ``DrillStringParams.to_toml()``; missing ones 
 schema defaults)
 and ``chart_points`` (chart nodes per axis over the rig limits).  When initialization
 ends the slave computes the stability chart of that string once
-(:func:`drillstring_stability.margin.stability_map`, bundled) and logs, as a warning,
+(:func:`drillstring_stability.advisor_map.stability_map`, bundled) and logs, as a warning,
 when no point within the limits is stable (the request then passes through).  Built
 into ``rig_advisor.fmu`` by ``build/build_controllers.py`` (model identifier RigAdvisor).
 """
@@ -33,7 +33,7 @@ class RigAdvisor(ControlLawSlave):
 
     def _new_law(self):
         from drillstring import DrillStringParams, ParameterError
-        from drillstring_stability.margin import stability_map
+        from drillstring_stability.advisor_map import stability_map
 
         try:
             values = tomllib.loads(self._values["string_parameters"] or "")

@@ -198,7 +198,7 @@ def rig_ssps(tmp_path_factory) -> dict:
 
     Controller FMUs: ``$RIG_FMU_DIR`` if set, else built by ``build/build_controllers.py``.
     """
-    from rigsim.rig import CONTROLLERS, write_rig_ssp
+    from drillrig import CONTROLLERS, write_rig_ssp
 
     fmus = rig_fmus(tmp_path_factory)
     dest = tmp_path_factory.mktemp("rig_ssp")
@@ -206,7 +206,7 @@ def rig_ssps(tmp_path_factory) -> dict:
 
 
 def rig_fmus(tmp_path_factory) -> dict:
-    """Component or law -> FMU path of every FMU a rig uses (``rigsim.rig.FMU_FILES``, the
+    """Component or law -> FMU path of every FMU a rig uses (``drillrig.FMU_FILES``, the
     advisor's too if built); skips without the controllers (see :func:`rig_ssps`)."""
     import importlib.util
 
@@ -225,7 +225,7 @@ def rig_fmus(tmp_path_factory) -> dict:
         proc = subprocess.run([sys.executable, str(script), "--dest", str(fmu_dir)], cwd=ROOT,
                               env=clean_env(), capture_output=True, text=True, timeout=900)
         assert proc.returncode == 0, f"controller build failed:\n{proc.stdout}\n{proc.stderr}"
-    from rigsim.rig import FMU_FILES
+    from drillrig import FMU_FILES
 
     fmus = {k: fmu_dir / v for k, v in FMU_FILES.items() if k != "drillstring"}
     fmus["drillstring"] = drillstring_fmu(tmp_path_factory)

@@ -5,7 +5,7 @@ import pytest
 
 from drillstring import DrillStringParams
 from drillstring_stability import analyze_point
-from drillstring_stability.margin import stability_map
+from drillstring_stability.advisor_map import stability_map
 from rig_control.advisor import Advisor
 from rig_control.base import ControlSettingError
 
@@ -85,7 +85,7 @@ def rig_chart():
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_src"))
-    from rigsim.rig import rig_parameters
+    from drillrig import rig_parameters
 
     values = rig_parameters("pi", "drill", None, 40.0, 60e3, advisor=True, start=(20.0, 44e3))
     return stability_map(DrillStringParams(values["drillstring"]), 5.0, 60.0, 10e3, 80e3, n_omega=31, n_wob=31)

@@ -57,7 +57,7 @@ def test_advisor_fmu_steers_like_the_plain_law_and_reports_no_stable_point(advis
     from fmpy.validation import validate_fmu
 
     from drillstring import DrillStringParams
-    from drillstring_stability.margin import stability_map
+    from drillstring_stability.advisor_map import stability_map
     from rig_control.advisor import Advisor
 
     assert validate_fmu(str(advisor_fmu)) == []

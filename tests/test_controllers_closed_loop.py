@@ -221,8 +221,8 @@ def test_a_fast_unfiltered_wob_loop_destabilises_steady_drilling():
 
 # --- scenarios as data: the set-point source in the loop --------------------------------
 def _scenario_run(scenario, t_end):
-    """The rig's scenario (``rigsim.rig.scenario_tables`` and its tunings) under soft-speed."""
-    from rigsim.rig import rig_parameters
+    """The rig's scenario (``drillrig.scenario_tables`` and its tunings) under soft-speed."""
+    from drillrig import rig_parameters
     values = rig_parameters("soft_speed", scenario)
     p = DrillStringParams(values["drillstring"])
     speed = LAWS["soft_speed"](**values["controller"])

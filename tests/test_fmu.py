@@ -236,6 +236,15 @@ def test_model_description_maps_the_schema(fmu_path):
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.needsExecutionTool
 
 
+def test_fmu_bundles_of_the_stability_package_only_what_its_margin_imports(fmu_path):
+    # the import closure of drillstring_stability.margin (tests/test_import_graph.py holds
+    # build_fmu.STABILITY_MODULES to it); no CLI, reports, charts, studies or executors
+    with zipfile.ZipFile(fmu_path) as zf:
+        bundled = sorted(n.removeprefix("resources/drillstring_stability/") for n in zf.namelist()
+                         if n.startswith("resources/drillstring_stability/"))
+    assert bundled == ["__init__.py", "analysis.py", "margin.py", "semidiscretization.py"]
+
+
 def test_fmu_bundles_package_requirements_and_no_bytecode(fmu_path):
     with zipfile.ZipFile(fmu_path) as zf:
         names = zf.namelist()

@@ -29,3 +29,13 @@ def test_importing_rig_control_loads_no_numpy():
         "import rig_control, rig_control.pi, rig_control.soft_speed, rig_control.z_torque, "
         "rig_control.autodriller, rig_control.setpoints",
         ("numpy", "drillstring", "fmpy", "pythonfmu"))
+
+
+def test_rigsim_loads_nothing_of_the_drill_string():
+    # the generic SSP engine: every module of it, and the drill string's packages stay unloaded
+    from pathlib import Path
+    folder = Path(__file__).resolve().parents[1] / "fmu_src" / "rigsim"
+    modules = sorted(p.stem for p in folder.glob("*.py") if p.stem != "__init__")
+    _assert_imports_load_none_of("; ".join(f"import rigsim.{m}" for m in modules),
+                                 ("drillstring", "drillstring_stability", "rig_control", "drillrig",
+                                  "value_ranges"))

@@ -293,7 +293,7 @@ def rigs(tmp_path_factory):
 
 
 def test_rig_ssp_layout(rigs):
-    from rigsim.rig import PARAMETER_SET
+    from drillrig import PARAMETER_SET
     for controller, path in rigs.items():
         with rigsim.load_system(path) as system:
             assert [c.name for c in system.components] == ["setpoints", "controller",

@@ -170,7 +170,7 @@ def test_bad_values_in_the_case_file_one_line_each(tmp_path):
 def test_an_unknown_controller_and_scenario_are_both_reported(tmp_path):
     assert _refused(tmp_path, "--controller", "stiff", "--scenario", "trip") == [
         "--controller = 'stiff': allowed is one of pi, soft_speed, z_torque",
-        f"--scenario = 'trip': allowed is one of {', '.join(__import__('rigsim.rig').rig.SCENARIOS)}"]
+        f"--scenario = 'trip': allowed is one of {', '.join(__import__('drillrig').SCENARIOS)}"]
 
 
 def test_negative_or_non_multiple_times_are_refused(tmp_path):

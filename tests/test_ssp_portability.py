@@ -28,7 +28,7 @@ from fmi_plumbing.variables import codes_text  # noqa: E402
 from pythonfmu.enums import Fmi2Status  # noqa: E402
 from rig_control import LAWS  # noqa: E402
 from rig_control.setpoints import MAX_POINTS, interpolate, parse_table  # noqa: E402
-from rigsim.rig import CONTROLLERS, PARAMETER_SET, SCENARIOS, STEP, rig_parameters, write_rig_ssp  # noqa: E402
+from drillrig import CONTROLLERS, PARAMETER_SET, SCENARIOS, STEP, rig_parameters, write_rig_ssp  # noqa: E402
 from rigsim.ssp_writer import OMS_NS, SspWriter  # noqa: E402
 from rigsim.structure import Variable, choice_codes, parse_value  # noqa: E402
 from rigsim_fmus import ecos_cli_env, run_in_subprocess  # noqa: E402

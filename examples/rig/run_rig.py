@@ -6,7 +6,7 @@
         --start steady --t-end 300 --out out/rig_advisor
 
 Builds what is missing (drillstring.fmu, the controller FMUs), writes the rig variant as
-``DIR/rig.ssp`` (layout: :mod:`rigsim.rig`; set-points default to the schema's operating
+``DIR/rig.ssp`` (layout: :mod:`drillrig`; set-points default to the schema's operating
 point), runs it with the FMPy master (:func:`rigsim.run_ssp`) or the Ecos engine, and
 writes
 
@@ -76,7 +76,7 @@ class InputError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rigsim.rig import CONTROLLERS, SCENARIOS
+    from drillrig import CONTROLLERS, SCENARIOS
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--controller", default="soft_speed", help=f"one of {', '.join(CONTROLLERS)}")
@@ -204,7 +204,7 @@ def _operating_point_problems(params, omega, wob, given: dict, case) -> list:
 def check_inputs(args):
     """Every option and the case file, before anything runs: ``(args, params)`` with the
     numbers converted, or :class:`InputError` listing every problem (one line each)."""
-    from rigsim.rig import CONTROLLERS, SCENARIOS
+    from drillrig import CONTROLLERS, SCENARIOS
 
     problems = []
     choices = {"--controller": ("controller", CONTROLLERS), "--scenario": ("scenario", SCENARIOS), **CHOICES}
@@ -388,7 +388,7 @@ def run_in_subprocess(ssp: Path, out: Path, args) -> tuple[np.ndarray, dict, flo
 def main(argv=None) -> int:
     args = parse_args(argv)
     from build_rig import ensure_fmus
-    from rigsim.rig import write_rig_ssp
+    from drillrig import write_rig_ssp
 
     params = string_params(args)
     omega = params.operating.omega if args.omega is None else args.omega
@@ -418,7 +418,7 @@ def main(argv=None) -> int:
     if advisor:
         # the chart the advisor steered by: the string as the rig runs it (its PI speed loop)
         from drillstring import DrillStringParams
-        from rigsim.rig import rig_parameters
+        from drillrig import rig_parameters
 
         rig_string = rig_parameters(args.controller, args.scenario, params, omega, wob, advisor=True,
                                     start=start)["drillstring"]

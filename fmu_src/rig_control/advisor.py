@@ -1,7 +1,7 @@
 """Set-point advisor: steer the driller's request into the linearly stable region, fast.
 
 From a stability chart of the same string, bit and mud (computed once, at
-initialisation, by :func:`drillstring_stability.margin.stability_map`; here plain lists),
+initialisation, by :func:`drillstring_stability.advisor_map.stability_map`; here plain lists),
 the advisor turns the driller's requested rotary speed and WOB into advised set-points:
 
 * the request itself when the chart's growth rate there (bilinear between chart nodes)

@@ -90,14 +90,14 @@ filter (the loop gain at w_s cut tenfold):
 and at the default point gains x2 / x4 still give 0.014 / 0.017 (margin).  Filter ratio
 3 / 5 / 10 / 20 (tau 1.2 / 2.0 / 4.0 / 8.0 s): 0.017 (0.014) / 0.014 / 0.0135 / 0.0135
 at the default point, all smooth at (34, 31); the soft-speed startup scenario
-(``rigsim.rig.scenario_tables``, tag at 12.9 s) reaches the 5 % band 11.7 / 16.0 / 18.1 /
+(``drillrig.scenario_tables``, tag at 12.9 s) reaches the 5 % band 11.7 / 16.0 / 18.1 /
 13.4 s after the tag at the default point (peak WOB after the tag -0.0 / -0.0 / -0.0 /
 +6.9 %) and 4.0 / 9.8 / 3.0 / 15.2 s at (34, 31) (peak +40 / +0.0 / +3.1 / +36 %): ratio
 10 keeps the margin and tags without overshoot at both.  The auto-tag ends on the
 *filtered* estimate: the block's start at the ROP limit sends an axial wave up the string
 (hook-load swings of +-Z_a v_block = +-6 kN off bottom, more than the 4.4 kN tag level),
 which the raw estimate would mistake for the tag.  Scenario numbers with this tuning
-(soft_speed, 10 ms, from ``rigsim.rig.rig_parameters``): startup tags at 12.93 s, WOB
+(soft_speed, 10 ms, from ``drillrig.rig_parameters``): startup tags at 12.93 s, WOB
 within 5 % from 31 s, mean WOB error over 40-60 s -0.35 %, severity 0.0014; connection
 re-tags at 48.7 s, within 5 % from 66 s, WOB error over 70-90 s -0.78 %, severity 0.0041.
 """

@@ -13,9 +13,15 @@ __all__ = ["semidiscretization_matrix", "spectral_radius", "multipliers", "domin
            "spectral_radius_batch", "dominant_root_batch", "step_matrices", "linearize",
            "analyze_point", "analyze_points", "PointStability", "GridStability", "DEFAULT_P"]
 
-# stability charts (no matplotlib import here: plotting lives in .plotting)
-from .chart import (StabilityChart, compute_chart, find_upper_boundary,  # noqa: E402
-                    find_low_speed_boundary, evaluate_points)
+# stability charts, imported on first use (PEP 562): the point analysis alone (what
+# drillstring.fmu's margin outputs run, drillstring_stability.margin) loads no chart code
+_CHART_NAMES = ("StabilityChart", "compute_chart", "find_upper_boundary", "find_low_speed_boundary",
+                "evaluate_points")
+__all__ += list(_CHART_NAMES)
 
-__all__ += ["StabilityChart", "compute_chart", "find_upper_boundary", "find_low_speed_boundary",
-            "evaluate_points"]
+
+def __getattr__(name):
+    if name in _CHART_NAMES:
+        from . import chart
+        return getattr(chart, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

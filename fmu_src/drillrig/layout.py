@@ -1,0 +1,77 @@
+"""The rig's layout: its components, their FMU files and the connections of each variant.
+
+Components (instance names used by every variant):
+
+========================  ===============================================================
+``setpoints``             ``rig_setpoints.fmu``: speed, WOB and hoist set-point tables
+``controller``            ``rig_pi.fmu`` | ``rig_soft_speed.fmu`` | ``rig_z_torque.fmu``
+``autodriller``           ``rig_autodriller.fmu``
+``drillstring``           ``drillstring.fmu`` with ``top_drive.mode = "torque"`` and
+                          ``hoisting.mode = "block_velocity"`` (Integer codes 1, 1)
+``advisor``               ``rig_advisor.fmu`` (``--advisor on`` only)
+========================  ===============================================================
+
+Connections::
+
+    setpoints.speed_setpoint        -> controller.speed_setpoint
+    drillstring.surface_speed       -> controller.surface_speed
+    drillstring.surface_torque      -> controller.surface_torque      (z_torque only)
+    controller.top_drive_torque     -> drillstring.top_drive_torque
+    setpoints.wob_setpoint          -> autodriller.wob_setpoint
+    setpoints.hoist_velocity        -> autodriller.hoist_velocity
+    drillstring.measured_hook_load  -> autodriller.measured_hook_load
+    autodriller.block_velocity      -> drillstring.block_velocity
+
+The drill string's ``omega_top`` and ``hook_load`` inputs are not used in these modes;
+the SSV gives them their start values (rigsim refuses unconnected inputs without a
+value). One parameter set, named ``rig``. Ecos applies a parameter set only when named:
+the SSD's description says ``--parameterSet rig`` (:func:`engine_hint`).
+"""
+from __future__ import annotations
+
+__all__ = ["CONTROLLERS", "SPEED_LOOPS", "PARAMETER_SET", "FMU_FILES", "STEP", "T_END", "engine_hint",
+           "rig_connections"]
+
+CONTROLLERS = ("pi", "soft_speed", "z_torque")
+#: controllers that are a PI on the top-drive speed: the linear analysis models them
+#: (z_torque feeds the string torque back: its chart is the imposed-speed one)
+SPEED_LOOPS = ("pi", "soft_speed")
+PARAMETER_SET = "rig"
+#: component or law -> FMU file name
+FMU_FILES = {"drillstring": "drillstring.fmu", "pi": "rig_pi.fmu",
+             "soft_speed": "rig_soft_speed.fmu", "z_torque": "rig_z_torque.fmu",
+             "autodriller": "rig_autodriller.fmu", "setpoints": "rig_setpoints.fmu",
+             "advisor": "rig_advisor.fmu"}
+#: the rig's communication step [s] (run_rig's default) and the default experiment's end [s],
+#: written into the SSD for tools that read them (OMSimulator's fixed-step master)
+STEP, T_END = 0.01, 60.0
+
+
+def engine_hint(ssp_name: str) -> str:
+    """The sentence the SSD's description ends with: how to run it with the rig's values."""
+    return (f"The rig's values are the parameter set '{PARAMETER_SET}', which Ecos applies only when "
+            f"asked: ecos simulate --path {ssp_name} --parameterSet {PARAMETER_SET} --stopTime {T_END:g} "
+            f"--stepSize {STEP:g}")
+
+
+def rig_connections(controller: str, advisor: bool = False) -> list[tuple[str, str]]:
+    """The (start, end) connections of a rig variant.
+
+    With the ``advisor`` the set-points pass through it: the driller's request (the
+    set-point tables) -> ``advisor.requested_*`` -> ``advisor.*_setpoint`` -> the
+    speed controller and the autodriller.
+    """
+    speed_source = "advisor.speed_setpoint" if advisor else "setpoints.speed_setpoint"
+    wob_source = "advisor.wob_setpoint" if advisor else "setpoints.wob_setpoint"
+    conns = [("setpoints.speed_setpoint", "advisor.requested_speed"),
+             ("setpoints.wob_setpoint", "advisor.requested_wob")] if advisor else []
+    conns += [(speed_source, "controller.speed_setpoint"),
+              ("drillstring.surface_speed", "controller.surface_speed")]
+    if controller == "z_torque":
+        conns.append(("drillstring.surface_torque", "controller.surface_torque"))
+    conns += [("controller.top_drive_torque", "drillstring.top_drive_torque"),
+              (wob_source, "autodriller.wob_setpoint"),
+              ("setpoints.hoist_velocity", "autodriller.hoist_velocity"),
+              ("drillstring.measured_hook_load", "autodriller.measured_hook_load"),
+              ("autodriller.block_velocity", "drillstring.block_velocity")]
+    return conns
