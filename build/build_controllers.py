@@ -33,6 +33,8 @@ CONTROLLERS = {
     "z_torque": ("rig_z_torque_fmu", "RigZTorque"),
     "autodriller": ("rig_autodriller_fmu", "RigAutodriller"),
     "setpoints": ("rig_setpoints_fmu", "RigSetpoints"),
+    "supervised_speed": ("rig_supervised_speed_fmu", "RigSupervisedSpeed"),
+    "supervisor": ("rig_supervisor_fmu", "RigSupervisor"),
 }
 #: FMUs of laws that need more than their settings (not in rig_control.LAWS): the advisor
 #: computes its stability chart from the string's schema when initialization ends

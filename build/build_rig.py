@@ -3,7 +3,7 @@
 
     python build/build_rig.py                          # out/rig/rig_{pi,soft_speed,z_torque}.ssp
     python build/build_rig.py --scenario startup       # another scenario's set-point tables
-    python build/build_rig.py --all-scenarios          # also rig_<controller>_<scenario>.ssp
+    python build/build_rig.py --all-scenarios          # also rig_<controller>_<scenario>.ssp (rescue: pi)
     python build/build_rig.py --check                  # and validate + initialize each one
 
 Inputs: ``drillstring.fmu`` (``build/build_fmu.py``; built if missing) and the controller
@@ -78,12 +78,12 @@ def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False) -> 
 def build(dest: Path = OUT, scenarios=("drill",), suffix_default=False, check=False,
           fmu_dir: Path = OUT, drillstring_fmu: Path = DRILLSTRING_FMU) -> list[Path]:
     """Write one SSP per controller and scenario; returns their paths."""
-    from drillrig import CONTROLLERS, write_rig_ssp
+    from drillrig import scenario_controllers, write_rig_ssp
 
     fmus = ensure_fmus(Path(fmu_dir), Path(drillstring_fmu))
     written = []
     for scenario in scenarios:
-        for controller in CONTROLLERS:
+        for controller in scenario_controllers(scenario):
             name = (f"rig_{controller}.ssp" if scenario == "drill" and not suffix_default
                     else f"rig_{controller}_{scenario}.ssp")
             path = write_rig_ssp(Path(dest) / name, controller, fmus, scenario=scenario)
@@ -103,12 +103,14 @@ def main(argv=None) -> None:
     ap.add_argument("--dest", type=Path, default=OUT)
     ap.add_argument("--fmu-dir", type=Path, default=OUT, help="controller FMUs (default out/rig)")
     ap.add_argument("--drillstring-fmu", type=Path, default=DRILLSTRING_FMU)
-    ap.add_argument("--scenario", default="drill", choices=("drill", "startup", "connection"))
+    from drillrig import SCENARIOS
+
+    ap.add_argument("--scenario", default="drill", choices=SCENARIOS)
     ap.add_argument("--all-scenarios", action="store_true")
     ap.add_argument("--check", action="store_true", help="validate and initialize every SSP")
     a = ap.parse_args(argv)
     if a.all_scenarios:
-        build(a.dest, ("drill", "startup", "connection"), check=a.check, fmu_dir=a.fmu_dir,
+        build(a.dest, SCENARIOS, check=a.check, fmu_dir=a.fmu_dir,
               drillstring_fmu=a.drillstring_fmu)
     else:
         build(a.dest, (a.scenario,), check=a.check, fmu_dir=a.fmu_dir,

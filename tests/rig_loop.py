@@ -48,12 +48,15 @@ class RigRun:
 
 def run_rig(params: DrillStringParams, t_end: float, step: float = 0.01, speed_law=None,
             autodriller=None, speed_setpoint: float | None = None, wob_setpoint: float | None = None,
-            hoist_velocity: float = 0.0, setpoints=None, record_every: int = 1) -> RigRun:
+            hoist_velocity: float = 0.0, setpoints=None, record_every: int = 1, supervisor=None) -> RigRun:
     """Run the string (top_drive.mode 'torque' if ``speed_law``, hoisting.mode
     'block_velocity' if ``autodriller``) against the laws for ``t_end`` seconds.
 
     Set-points: from the ``setpoints`` law (a :class:`rig_control.SetpointSource`, exchanged
     like every other output) if given, else constants defaulting to the operating point.
+    With a ``supervisor`` (:class:`rig_control.StickSlipSupervisor`) the set-points pass
+    through it (the request -> its ``speed_setpoint``, ``wob_setpoint``) and its
+    ``soft_mode`` drives the speed law's (a :class:`rig_control.SupervisedSpeedController`).
     Inputs a law does not drive keep the Simulator's nominal values.  Returns a
     :class:`RigRun` with the recorded outputs, ``top_drive_torque`` / ``block_velocity``
     (the laws' outputs in use over each step) and the set-points in use.
@@ -72,11 +75,16 @@ def run_rig(params: DrillStringParams, t_end: float, step: float = 0.01, speed_l
     sp = (setpoints.initial_outputs({}, t0=0.0) if setpoints is not None else
           {"speed_setpoint": omega_sp, "wob_setpoint": wob_sp, "hoist_velocity": hoist_velocity})
 
+    sup = supervisor.initial_outputs(_supervisor_inputs(sp, y), t0=0.0) if supervisor is not None else {}
+
     def law_inputs(y):
-        speed = {"speed_setpoint": sp["speed_setpoint"], "surface_speed": y["surface_speed"]}
+        given = sup if supervisor is not None else sp
+        speed = {"speed_setpoint": given["speed_setpoint"], "surface_speed": y["surface_speed"]}
         if speed_law is not None and "surface_torque" in speed_law._input_names:
             speed["surface_torque"] = y["surface_torque"]
-        hook = {"wob_setpoint": sp["wob_setpoint"], "hoist_velocity": sp["hoist_velocity"],
+        if supervisor is not None:
+            speed["soft_mode"] = sup["soft_mode"]
+        hook = {"wob_setpoint": given["wob_setpoint"], "hoist_velocity": sp["hoist_velocity"],
                 "measured_hook_load": y["measured_hook_load"]}
         return speed, hook
 
@@ -87,7 +95,8 @@ def run_rig(params: DrillStringParams, t_end: float, step: float = 0.01, speed_l
         inputs["block_velocity"] = autodriller.initial_outputs(hook_in, t0=0.0)["block_velocity"]
 
     laws_out = ("top_drive_torque", "block_velocity")
-    run = RigRun(series={k: [] for k in RECORDED + laws_out + tuple(sp)})
+    supervised = tuple(f"supervisor.{k}" for k in sup)
+    run = RigRun(series={k: [] for k in RECORDED + laws_out + tuple(sp) + supervised})
 
     def record(t, y):
         run.time.append(t)
@@ -97,23 +106,33 @@ def run_rig(params: DrillStringParams, t_end: float, step: float = 0.01, speed_l
             run.series[k].append(inputs[k])
         for k, v in sp.items():
             run.series[k].append(v)
+        for k, v in sup.items():
+            run.series[f"supervisor.{k}"].append(float(v))
 
     n = int(round(t_end / step))
     record(0.0, y)
     for k in range(n):
         t = k * step
         speed_in, hook_in = law_inputs(y)
+        sup_in = _supervisor_inputs(sp, y) if supervisor is not None else None
         sim.step(step, **inputs)                           # the string with u(t)
         if speed_law is not None:                          # the laws with y(t)
             inputs["top_drive_torque"] = speed_law.step(t, step, speed_in)["top_drive_torque"]
         if autodriller is not None:
             inputs["block_velocity"] = autodriller.step(t, step, hook_in)["block_velocity"]
+        if supervisor is not None:
+            sup = supervisor.step(t, step, sup_in)
         if setpoints is not None:
             sp = setpoints.step(t, step, {})
         y = sim.outputs()
         if (k + 1) % record_every == 0:
             record((k + 1) * step, y)
     return run
+
+
+def _supervisor_inputs(sp: dict, y: dict) -> dict:
+    return {"requested_speed": sp["speed_setpoint"], "requested_wob": sp["wob_setpoint"],
+            "surface_speed": y["surface_speed"], "surface_torque": y["surface_torque"]}
 
 
 def main(argv=None) -> None:

@@ -2,7 +2,7 @@
 
 The FMUs are built once per session into a temporary directory.  Everything that loads
 them runs in one subprocess per test (an empty directory, no ``PYTHONPATH``), which
-instantiates all five FMUs side by side (unique slave module names) and checks that the
+instantiates all the controller FMUs side by side (unique slave module names) and checks that the
 ``rig_control`` and ``fmi_plumbing`` it ran are copies from the FMUs' resources.  The
 reference is the plain law, run here on the same inputs: the FMUs must reproduce its
 outputs bitwise.
@@ -57,13 +57,18 @@ def fmus(tmp_path_factory) -> dict[str, str]:
 # --- the cases: non-default settings and input histories of each law --------------------
 def _inputs(law: str, k: int) -> dict:
     t = T0 + k * H
-    if law in ("pi", "soft_speed", "z_torque"):
+    if law in ("pi", "soft_speed", "z_torque", "supervised_speed"):
         # small errors, so that the stiff PI is mostly not at its torque limit
         u = {"speed_setpoint": 20.0 if t < 1.0 else 19.5,
              "surface_speed": 20.0 + 0.3 * math.sin(7.0 * t) - 0.5 * math.exp(-2.0 * t)}
         if law == "z_torque":
             u["surface_torque"] = 1.0e4 + 100.0 * math.sin(3.0 * t)
+        if law == "supervised_speed":      # stiff, soft from 0.8 s (a switch), stiff again from 1.6 s
+            u["soft_mode"] = 0.8 <= t < 1.6
         return u
+    if law == "supervisor":                # a torque swing the short window finds as stick-slip
+        return {"requested_speed": 20.0 if t < 1.2 else 18.0, "requested_wob": 44e3,
+                "surface_speed": 20.0 + 0.01 * math.sin(9.0 * t), "surface_torque": 5e3 + 4e3 * math.sin(8.0 * t)}
     if law == "autodriller":
         return {"wob_setpoint": 40.0e3 if t < 1.5 else 0.0, "hoist_velocity": -0.02,
                 "measured_hook_load": 572406.3 - 4.0e4 + 2.0e3 * math.sin(5.0 * t)}  # WOB estimate near 40 kN
@@ -75,6 +80,8 @@ SETTINGS = {
     "soft_speed": {"kp": 1500.0},
     "z_torque": {"impedance": 350.0, "lowpass_time": 0.05, "initial_torque_mean": 1.0e4},
     "autodriller": {"kp": 3e-6, "rop_limit": 0.05},
+    "supervised_speed": {"kp": 2.5e4, "ki": 1.2e4, "soft_kp": 3000.0, "soft_ki": 1.8e4, "initial_torque": 1000.0},
+    "supervisor": {"window": 0.5, "hold_time": 0.2, "filter_time": 0.05, "rescue_speed": 15.0, "omega_rate": 2.0},
     "setpoints": {"speed_table": "0 0; 0.5 20; 1.5 20; 1.6 10", "wob_table": "0 0; 1 44000",
                   "hoist_table": "0 0.01; 1 -0.01"},
 }
@@ -263,10 +270,17 @@ def test_model_description_maps_the_law(fmus, law):
             assert v.start == s.default
     for p in cls.inputs:
         v = var[p.name]
+        if p.kind is bool:           # the supervised top drive's soft_mode
+            assert (v.causality, v.variability, v.type) == ("input", "discrete", "Boolean")
+            assert v.start in (False, "false") and not p.start
+            continue
         assert (v.causality, v.variability, v.type, v.unit) == ("input", "continuous", "Real", p.unit)
         assert float(v.start) == p.start
     for p in cls.outputs:
         v = var[p.name]
+        if p.kind is bool:           # the supervisor's soft_mode
+            assert (v.causality, v.variability, v.initial, v.type) == ("output", "discrete", "calculated", "Boolean")
+            continue
         assert (v.causality, v.variability, v.initial, v.type, v.unit) == (
             "output", "continuous", "calculated", "Real", p.unit)
     assert [u.variable.name for u in md.outputs] == [p.name for p in cls.outputs]
@@ -279,7 +293,7 @@ def test_model_description_maps_the_law(fmus, law):
         assert (b.kg, b.m, b.s) == (-1, 0, 1)
 
 
-# --- life cycle: all five FMUs in one process ---------------------------------------------
+# --- life cycle: all the controller FMUs in one process ---------------------------------------------
 _LIFECYCLE = r'''
 r = {}
 for law, case in SPEC["cases"].items():
@@ -367,7 +381,7 @@ for law, case in SPEC["cases"].items():
     n0 = len(messages(name))
     x["step"] = status(s.doStep, case["t0"], case["h"])
     x["step_log"] = messages(name)[n0:]
-    x["outputs_nan"] = all(math.isnan(float.fromhex(v)) for v in u.read(s).values())
+    x["outputs_nan"] = all(math.isnan(float.fromhex(v)) for v in u.read(s).values() if not isinstance(v, bool))
     s.reset()
     x["reinit_defaults"] = u.init(s, {}, case["inputs"][0], case["t0"])
     x["step_after_reset"] = status(s.doStep, case["t0"], case["h"])
@@ -382,6 +396,8 @@ BAD_SETTINGS = {
     "soft_speed": {"ki": -5.0, "torque_limit": 0.0},
     "z_torque": {"impedance": -302.4, "torque_limit": 0.0},
     "autodriller": {"kp": -2e-6, "rop_limit": 0.0},
+    "supervised_speed": {"soft_ki": 0.0, "torque_limit": 0.0},
+    "supervisor": {"window": -1.0, "threshold": 0.0},
     # the FMU's face of the tables: breakpoint counts out of range (tables that do not
     # parse cannot be given to it at all; tests/test_rig_control.py checks those)
     "setpoints": {"speed_table_points": 0, "wob_table_points": 17},

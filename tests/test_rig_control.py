@@ -26,7 +26,7 @@ def speed_inputs(setpoint, speed):
 
 # --- the contract ---------------------------------------------------------------------
 def test_registry_names_ports_and_defaults():
-    assert set(LAWS) == {"pi", "soft_speed", "z_torque", "autodriller", "setpoints"}
+    assert set(LAWS) == {"pi", "soft_speed", "z_torque", "autodriller", "setpoints", "supervised_speed", "supervisor"}
     for name, cls in LAWS.items():
         assert cls.name == name and cls.description
         for port in cls.inputs + cls.outputs:

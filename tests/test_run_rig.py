@@ -112,6 +112,49 @@ def test_startup_and_connection_scenarios_run_through_the_rig(scenario, t_end, t
     assert abs(s["mean_wob"] / 44e3 - 1.0) < 0.05 and s["severity"] < 0.2
 
 
+# --- the rescue: the stick-slip supervisor on the stiff PI (issue 15 point 2) ---------------
+def _rescue_numbers(s) -> tuple[float, float | None]:
+    """The severity over the last 20 s and the detection time of a rescue run."""
+    assert s["scenario"] == "rescue" and s["controller"] == "pi" and s["t_end"] == 120.0
+    assert s["window"] == [pytest.approx(100.0), pytest.approx(120.0)]
+    return s["severity"], s["supervisor"]["detected_at"]
+
+
+@pytest.mark.slow
+@pytest.mark.fmu
+@pytest.mark.parametrize("engine", ["fmpy", "ecos"])
+def test_the_supervisor_ends_stick_slip_within_a_minute_of_detection(engine, tmp_path):
+    s = run_rig(tmp_path, "--scenario", "rescue", "--engine", engine)     # default point, stiff PI, from rest
+    severity, detected = _rescue_numbers(s)
+    assert severity < 0.05
+    sup = s["supervisor"]
+    assert sup["mode"] == "on" and sup["soft_mode"] and 10.0 < detected < 20.0
+    assert sup["last_stuck"] - detected < 60.0 and sup["smooth_after_detection"] < 60.0
+    assert {"soft_mode", "stick_slip_estimate", "detection_time"} <= set(s["_columns"])
+
+
+@pytest.mark.slow
+@pytest.mark.fmu
+def test_without_the_supervisor_acting_the_stiff_pi_keeps_sticking(tmp_path):
+    s = run_rig(tmp_path, "--scenario", "rescue", "--supervisor", "off")
+    severity, detected = _rescue_numbers(s)
+    assert severity > 0.8
+    sup = s["supervisor"]
+    assert sup["mode"] == "off" and not sup["soft_mode"] and detected is not None   # detected, not acted on
+    assert sup["smooth_from"] is None and sup["last_stuck"] > 110.0
+
+
+def test_the_rescue_options_are_checked_before_anything_runs(tmp_path):
+    assert _refused(tmp_path, "--scenario", "rescue", "--controller", "soft_speed",
+                    "--severity-map", str(tmp_path / "none.csv")) == [
+        "--controller = 'soft_speed': --scenario rescue starts under the stiff PI it rescues (allowed: pi)",
+        f"--severity-map = {str(tmp_path / 'none.csv')!r}: No such file or directory; allowed is a severity.csv "
+        "of `python -m drillstring_stability severity`"]
+    assert _refused(tmp_path, "--supervisor", "on") == ["--supervisor = 'on': allowed with --scenario rescue only"]
+    assert _refused(tmp_path, "--scenario", "rescue", "--supervisor", "maybe") == [
+        "--supervisor = 'maybe': allowed is one of on, off"]
+
+
 # --- bad input: every option and the case file checked before anything runs ----------------
 
 def _refused(tmp_path, *args):

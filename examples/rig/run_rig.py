@@ -4,6 +4,7 @@
     python examples/rig/run_rig.py --controller soft_speed --scenario drill --t-end 60 --out out/rig_soft
     python examples/rig/run_rig.py --controller pi --scenario drill --omega 40 --wob 60e3 --advisor on \\
         --start steady --t-end 300 --out out/rig_advisor
+    python examples/rig/run_rig.py --scenario rescue --out out/rig_rescue      # --supervisor off to compare
 
 Builds what is missing (drillstring.fmu, the controller FMUs), writes the rig variant as
 ``DIR/rig.ssp`` (layout: :mod:`drillrig`; set-points default to the schema's operating
@@ -13,11 +14,14 @@ writes
 * ``DIR/result.csv``: time, bit_speed, surface_speed, surface_torque, top_drive_torque,
   wob, measured_hook_load, block_velocity, stuck, off_bottom, speed_setpoint,
   wob_setpoint, growth_rate (the FMU's stability margin output), and with the advisor
-  advised_growth_rate, advised_decay_time (its target's growth rate and time to a tenth);
+  advised_growth_rate, advised_decay_time (its target's growth rate and time to a tenth),
+  and with the supervisor (``--scenario rescue``) soft_mode, stick_slip_estimate,
+  detection_time;
 * ``DIR/summary.json``: stick-slip severity (max - min)/(2 mean) of the bit speed, stick
   fraction and mean ROP over the last 20 s, peak surface torque, and with the advisor
   the request, the advised point (its growth rate and time to a tenth, ``decay_time``)
-  and the ROP lost against the request;
+  and the ROP lost against the request; with the supervisor when it detected stick-slip,
+  the end of the last stick and how long after the detection that was;
 * ``DIR/rig.png`` (and with the advisor ``DIR/setpoint_path.png``: the set-points' path
   on the stability chart).
 
@@ -52,6 +56,9 @@ COLUMNS = {  # result.csv column -> rig variable
     "wob_setpoint": "autodriller.wob_setpoint", "growth_rate": "drillstring.growth_rate",
     # with the advisor only: the chart's growth rate at its target and the time to a tenth there
     "advised_growth_rate": "advisor.advised_growth_rate", "advised_decay_time": "advisor.advised_decay_time",
+    # with the supervisor only: its engagement, its surface estimate of the severity, when it detected
+    "soft_mode": "supervisor.soft_mode", "stick_slip_estimate": "supervisor.stick_slip_estimate",
+    "detection_time": "supervisor.detection_time",
 }
 WINDOW = 20.0  # s: the summary's window at the end of the run
 
@@ -59,7 +66,12 @@ WINDOW = 20.0  # s: the summary's window at the end of the run
 #: options checked here rather than by argparse (all problems at once, in one format):
 #: option -> (dest, allowed values); None for the default when not given
 CHOICES = {"--engine": ("engine", ("fmpy", "ecos")), "--coupling": ("coupling", ("jacobi", "gauss_seidel")),
-           "--advisor": ("advisor", ("on", "off")), "--start": ("start", ("rest", "steady"))}
+           "--advisor": ("advisor", ("on", "off")), "--start": ("start", ("rest", "steady")),
+           "--supervisor": ("supervisor", ("on", "off"))}
+#: the default --t-end (s) of a scenario; 60 s for the others
+T_END_DEFAULTS = {"rescue": "120.0"}
+#: what the rescue scenario starts under (the stiff PI the supervisor rescues)
+RESCUE_CONTROLLER = "pi"
 #: number options: option -> (dest, unit)
 NUMBERS = {"--omega": ("omega", "rad/s"), "--wob": ("wob", "N"), "--t-end": ("t_end", "s"), "--step": ("step", "s")}
 #: the ecos command line needs this many steps (rigsim.ecos.run_ecos)
@@ -79,11 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     from drillrig import CONTROLLERS, SCENARIOS
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--controller", default="soft_speed", help=f"one of {', '.join(CONTROLLERS)}")
+    ap.add_argument("--controller", default=None,
+                    help=f"one of {', '.join(CONTROLLERS)} (default soft_speed; --scenario rescue: pi)")
     ap.add_argument("--scenario", default="drill", help=f"one of {', '.join(SCENARIOS)}")
     ap.add_argument("--omega", default=None, help="speed set-point, rad/s (default operating.omega)")
     ap.add_argument("--wob", default=None, help="WOB set-point, N (default operating.wob)")
-    ap.add_argument("--t-end", default="60.0", help="end time, s (a whole number of --step)")
+    ap.add_argument("--t-end", default=None, help="end time, s (a whole number of --step; default 60, rescue 120)")
     ap.add_argument("--step", default="0.01", help="communication step, s")
     ap.add_argument("--engine", default="fmpy", help="fmpy or ecos")
     ap.add_argument("--coupling", default="jacobi", help="jacobi or gauss_seidel")
@@ -93,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--start", default=None,
                     help="rest or steady, drill scenario: the bit at rest at t = 0 (default) or steady drilling "
                          "(the default with --advisor: the driller asks for a new point while drilling)")
+    ap.add_argument("--supervisor", default=None,
+                    help="on or off, --scenario rescue: the stick-slip supervisor engages the soft loop (on, the "
+                         "default) or only monitors (off)")
+    ap.add_argument("--severity-map", type=Path, default=None,
+                    help="--scenario rescue: severity.csv of the string under the soft loop; where it says the "
+                         "request sticks and slips, the supervisor also moves the set-points to a smooth point")
     ap.add_argument("--params", type=Path, default=None, help="TOML of drill-string schema values")
     ap.add_argument("--out", type=Path, required=True)
     return ap
@@ -206,7 +225,7 @@ def check_inputs(args):
     numbers converted, or :class:`InputError` listing every problem (one line each)."""
     from drillrig import CONTROLLERS, SCENARIOS
 
-    problems = []
+    problems = _scenario_defaults(args)
     choices = {"--controller": ("controller", CONTROLLERS), "--scenario": ("scenario", SCENARIOS), **CHOICES}
     for option, (dest, allowed) in choices.items():
         value = getattr(args, dest)
@@ -234,6 +253,7 @@ def check_inputs(args):
     if args.advisor in ("on", "off") and args.scenario in SCENARIOS and args.scenario != "drill":
         problems.append(f"--advisor = {args.advisor!r}: allowed with --scenario drill only (got {args.scenario!r}: "
                         "the other scenarios also stop and pick up)")
+    problems.extend(_rescue_problems(args))
     out = Path(args.out)
     existing = next((p for p in (out, *out.absolute().parents) if p.exists()), None)
     if existing is not None and not existing.is_dir():
@@ -245,6 +265,44 @@ def check_inputs(args):
     if args.start is None:
         args.start = "steady" if args.advisor is not None else "rest"
     return args, params
+
+
+def _scenario_defaults(args) -> list:
+    """Fill the defaults that depend on the scenario (controller, --t-end, --supervisor);
+    the problems of a controller the scenario does not run with."""
+    from drillrig import CONTROLLERS
+
+    rescue = args.scenario == "rescue"
+    if args.controller is None:
+        args.controller = RESCUE_CONTROLLER if rescue else "soft_speed"
+    elif rescue and args.controller in CONTROLLERS and args.controller != RESCUE_CONTROLLER:
+        return [f"--controller = {args.controller!r}: --scenario rescue starts under the stiff PI it rescues "
+                f"(allowed: {RESCUE_CONTROLLER})"]
+    if args.t_end is None:
+        args.t_end = T_END_DEFAULTS.get(args.scenario, "60.0")
+    return []
+
+
+def _rescue_problems(args) -> list:
+    """--supervisor and --severity-map: rescue only; the map must be a readable severity.csv."""
+    problems = []
+    rescue = args.scenario == "rescue"
+    if args.supervisor is not None and not rescue:
+        problems.append(f"--supervisor = {args.supervisor!r}: allowed with --scenario rescue only")
+    if args.severity_map is not None:
+        if not rescue:
+            problems.append(f"--severity-map = {str(args.severity_map)!r}: allowed with --scenario rescue only")
+        else:
+            from drillrig.rescue import read_map
+            try:
+                read_map(args.severity_map)
+            except (OSError, ValueError) as exc:
+                reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+                problems.append(f"--severity-map = {str(args.severity_map)!r}: {reason}; allowed is a "
+                                "severity.csv of `python -m drillstring_stability severity`")
+    if rescue and args.supervisor is None:
+        args.supervisor = "on"
+    return problems
 
 
 def parse_args(argv=None):
@@ -270,6 +328,42 @@ def string_params(args):
     if args.start == "steady":
         changes["simulation.bit_speed_perturbation"] = 0.0
     return base.replace(**changes) if changes else base
+
+
+#: the rescue summary's smoothness: bit-speed severity below SMOOTH in every window of
+#: SMOOTH_WINDOW s (two stick-slip periods), windows 1 s apart
+SMOOTH, SMOOTH_WINDOW = 0.05, 5.0
+
+
+def smooth_from(time, bit_speed) -> float | None:
+    """The start of the first SMOOTH_WINDOW window from which on every later one (1 s apart)
+    has a bit-speed severity below SMOOTH; None if the last one has not."""
+    starts = np.arange(time[0], time[-1] - SMOOTH_WINDOW + 1e-9, 1.0)
+    calm = []
+    for t0 in starts:
+        w = bit_speed[(time >= t0) & (time <= t0 + SMOOTH_WINDOW)]
+        calm.append((w.max() - w.min()) / (2.0 * w.mean()) < SMOOTH if w.mean() > 0 else False)
+    if not calm or not calm[-1]:
+        return None
+    k = len(calm) - 1
+    while k > 0 and calm[k - 1]:
+        k -= 1
+    return float(starts[k])
+
+
+def rescue_summary(time, cols) -> dict:
+    """When the supervisor detected stick-slip, the end of the bit's last stick, when the
+    bit speed became smooth (:func:`smooth_from`) and how long after the detection these
+    came (None where there is none)."""
+    detected = float(cols["detection_time"][-1])
+    stuck = time[cols["stuck"] > 0.5]
+    out = {"detected_at": detected if detected >= 0.0 else None,
+           "last_stuck": float(stuck[-1]) if stuck.size else None,
+           "smooth_from": smooth_from(time, cols["bit_speed"]),
+           "soft_mode": bool(cols["soft_mode"][-1] > 0.5)}
+    out["smooth_after_detection"] = (out["smooth_from"] - detected
+                                     if out["detected_at"] is not None and out["smooth_from"] is not None else None)
+    return out
 
 
 def summarize(time, cols, params, omega_req, wob_req, advisor: bool) -> dict:
@@ -298,6 +392,8 @@ def summarize(time, cols, params, omega_req, wob_req, advisor: bool) -> dict:
             summary["advised"]["decay_time"] = float(cols["advised_decay_time"][-1])
         summary["requested_rop"] = float(requested.penetration_rate)
         summary["rop_loss"] = float(1.0 - rop / requested.penetration_rate)
+    if "detection_time" in cols:
+        summary["supervisor"] = rescue_summary(time, cols)
     return summary
 
 
@@ -332,6 +428,13 @@ def plot(out: Path, time, cols, title: str) -> Path:
     for a in ax:
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
+    detected = cols["detection_time"][-1] if "detection_time" in cols else -1.0
+    if detected >= 0.0:
+        engaged = "soft loop engaged" if cols["soft_mode"][-1] > 0.5 else "monitor only"
+        for a in ax[:2]:
+            a.axvline(detected, color="r", ls=":", lw=1.2, label=f"stick-slip detected ({engaged})")
+        ax[0].legend(fontsize=8, loc="upper right")
+        ax[1].legend(fontsize=8, loc="upper right")
     ax[0].set_title(title)
     fig.tight_layout()
     path = out / "rig.png"
@@ -400,9 +503,14 @@ def main(argv=None) -> int:
     out = args.out.resolve()   # the co-simulation runs in a subprocess started in it
     out.mkdir(parents=True, exist_ok=True)
     fmus = ensure_fmus(ROOT / "out" / "rig", ROOT / "drillstring.fmu", advisor=advisor)
+    rescue = None
+    if args.severity_map is not None:
+        from drillrig.rescue import read_map, rescue_point
+        rescue = rescue_point(read_map(args.severity_map), omega, wob)
     ssp = write_rig_ssp(out / "rig.ssp", args.controller, fmus, scenario=args.scenario,
                         params=params.replace(**{"stability.update_interval": 1.0}),
-                        omega=omega, wob=wob, advisor=advisor, start=start)
+                        omega=omega, wob=wob, advisor=advisor, start=start,
+                        supervisor=args.supervisor != "off", rescue=rescue)
     time, result, factor = run_in_subprocess(ssp, out, args)
     cols = {c: result[v] for c, v in COLUMNS.items() if v in result}
     cols["bit_depth"] = result["drillstring.bit_depth"]
@@ -411,9 +519,13 @@ def main(argv=None) -> int:
     summary.update({"controller": args.controller, "scenario": args.scenario, "engine": args.engine,
                     "coupling": args.coupling, "step": args.step, "t_end": args.t_end,
                     "advisor": args.advisor or "none", "start": args.start, "real_time_factor": factor})
+    if args.supervisor is not None:
+        summary["supervisor"] = {"mode": args.supervisor, **summary.get("supervisor", {}),
+                                 "rescue_point": list(rescue) if rescue else None}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     title = (f"{args.controller}, {args.scenario}, request {omega:g} rad/s / {wob / 1e3:g} kN"
-             f"{', advisor ' + args.advisor if args.advisor else ''}: severity {summary['severity']:.3f}")
+             f"{', advisor ' + args.advisor if args.advisor else ''}"
+             f"{', supervisor ' + args.supervisor if args.supervisor else ''}: severity {summary['severity']:.3f}")
     plot(out, time, cols, title)
     if advisor:
         # the chart the advisor steered by: the string as the rig runs it (its PI speed loop)

@@ -1,9 +1,11 @@
 """The rig's scenarios as set-point tables (the ``setpoints`` component's strings)."""
 from __future__ import annotations
 
-__all__ = ["SCENARIOS", "STARTUP_CLEARANCE", "PICKUP_VELOCITY", "PICKUP_TIME", "scenario_tables"]
+__all__ = ["SCENARIOS", "SUPERVISED_SCENARIOS", "STARTUP_CLEARANCE", "PICKUP_VELOCITY", "PICKUP_TIME", "scenario_tables"]
 
-SCENARIOS = ("drill", "startup", "connection")
+SCENARIOS = ("drill", "startup", "connection", "rescue")
+#: scenarios with the stick-slip supervisor (and the two-gain top drive)
+SUPERVISED_SCENARIOS = ("rescue",)
 #: startup: the bit starts this far off bottom [m]
 STARTUP_CLEARANCE = 0.05
 #: connection: pick-up speed [m/s] (negative: up) and duration [s]
@@ -18,6 +20,9 @@ def scenario_tables(scenario: str, omega: float, wob: float) -> tuple[dict, dict
     """Set-point tables, drill-string overrides and whether the autodriller starts on bottom.
 
     - ``drill``: on bottom from t = 0 at (omega, wob);
+    - ``rescue``: the drill scenario's tables under the stick-slip supervisor (the bit
+      at rest at t = 0 under the stiff PI sticks and slips until the supervisor engages
+      the soft loop);
     - ``startup``: off bottom by :data:`STARTUP_CLEARANCE`; rotation ramps up over
       0-10 s; at 12 s the autodriller takes over (block down at its ROP limit, tags
       bottom, holds the WOB);
@@ -33,7 +38,7 @@ def scenario_tables(scenario: str, omega: float, wob: float) -> tuple[dict, dict
     on_bottom : bool
     """
     w, W = float(omega), float(wob)
-    if scenario == "drill":
+    if scenario in ("drill", "rescue"):
         return ({"speed_table": _table([(0.0, w)]), "wob_table": _table([(0.0, W)]),
                  "hoist_table": _table([(0.0, 0.0)])}, {}, True)
     if scenario == "startup":

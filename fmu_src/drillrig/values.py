@@ -4,19 +4,23 @@ scenario's tables."""
 from __future__ import annotations
 
 from .layout import CONTROLLERS, SPEED_LOOPS
-from .scenarios import scenario_tables
+from .scenarios import SUPERVISED_SCENARIOS, scenario_tables
 
 __all__ = ["rig_parameters", "advisor_settings"]
 
 
 def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=None,
-                   wob=None, advisor: bool = False, start=None) -> dict[str, dict]:
+                   wob=None, advisor: bool = False, start=None, supervisor: bool = True,
+                   rescue=None) -> dict[str, dict]:
     """Parameter values of every component of a rig variant.
 
     Parameters
     ----------
     controller : {"pi", "soft_speed", "z_torque"}
-    scenario : {"drill", "startup", "connection"}
+    scenario : {"drill", "startup", "connection", "rescue"}
+        ``rescue``: controller ``pi`` only; the component ``supervisor`` is added and the
+        controller is the two-gain PI (``supervised_speed``: pi's gains, soft_speed's in
+        soft mode).
     params : DrillStringParams or dict, optional
         The string's parameters (schema overrides); default the schema defaults.
     omega, wob : float, optional
@@ -29,6 +33,12 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
     start : (omega, wob), optional
         The operating point the string starts from (its ``operating`` group, and the
         tunings' steady state) when it differs from the request.
+    supervisor : bool
+        Scenario ``rescue``: the supervisor engages the soft loop (True) or only
+        monitors (False: it detects and reports, the stiff PI stays).
+    rescue : (omega, wob), optional
+        Scenario ``rescue``: the set-point the supervisor moves to after detection
+        (:func:`drillrig.rescue.rescue_point` from a severity map); default the request.
 
     Returns
     -------
@@ -47,6 +57,9 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
     if advisor and scenario != "drill":
         raise ValueError(f"the advisor runs in the drill scenario only (got {scenario!r}): its requests "
                          "are operating points, the other scenarios also stop and pick up")
+    supervised = scenario in SUPERVISED_SCENARIOS
+    if supervised and controller != "pi":
+        raise ValueError(f"scenario {scenario!r} rescues the stiff PI: controller 'pi' only (got {controller!r})")
     tables, string_overrides, on_bottom = scenario_tables(scenario, omega, wob)
     start_omega, start_wob = (omega, wob) if start is None else (float(start[0]), float(start[1]))
     overrides = {**base, "operating.omega": start_omega, "operating.wob": start_wob,
@@ -54,6 +67,8 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
     p = DrillStringParams(overrides)
     settings = {"pi": tuning.pi_settings, "soft_speed": tuning.soft_speed_settings,
                 "z_torque": tuning.z_torque_settings}[controller](p)
+    if supervised:
+        settings = tuning.supervised_speed_settings(p)
     auto = tuning.autodriller_settings(p, on_bottom=on_bottom)
     if controller in SPEED_LOOPS:
         # the stability analysis (the FMU's margin outputs, the advisor's chart) sees the top
@@ -66,6 +81,10 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
               "drillstring": string_values}
     if advisor:
         values["advisor"] = advisor_settings(p)
+    if supervised:
+        rescue_speed, rescue_wob = (0.0, 0.0) if rescue is None else (float(rescue[0]), float(rescue[1]))
+        values["supervisor"] = tuning.supervisor_settings(p, enabled=supervisor, rescue_speed=rescue_speed,
+                                                          rescue_wob=rescue_wob)
     return values
 
 

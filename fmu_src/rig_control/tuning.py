@@ -113,7 +113,9 @@ __all__ = ["pipe_impedance", "stick_slip_frequency", "axial_stiffness", "pi_sett
            "soft_speed_settings", "z_torque_settings", "autodriller_settings", "setpoint_settings",
            "all_settings", "SOFT_SPEED_KP_FACTOR", "STIFF_BANDWIDTH", "STIFF_INTEGRAL_CORNER",
            "AUTODRILLER_FILTER_RATIO", "AUTODRILLER_TAG_FRACTION", "autodriller_poles",
-           "Z_TORQUE_KP_FACTOR", "Z_TORQUE_KI_PER_INERTIA"]
+           "Z_TORQUE_KP_FACTOR", "Z_TORQUE_KI_PER_INERTIA", "torsional_stiffness",
+           "supervised_speed_settings", "supervisor_settings", "SUPERVISOR_WINDOW_PERIODS",
+           "SUPERVISOR_FILTER_RATIO"]
 
 #: stiff PI: speed-loop bandwidth k_p / J_td (rad/s)
 STIFF_BANDWIDTH = 50.0
@@ -130,6 +132,11 @@ AUTODRILLER_FILTER_RATIO = 10.0
 #: autodriller: auto-tag (block down at the ROP limit) until the WOB estimate reaches this
 #: fraction of the set-point
 AUTODRILLER_TAG_FRACTION = 0.1
+#: supervisor: the severity window spans this many stick-slip periods 2 pi / w_s (10.1 s at
+#: the defaults), and the estimated bit speed is low-passed with time constant ratio / w_s
+#: (0.2 s: the first mode kept, the sampled derivative's noise and the higher modes cut)
+SUPERVISOR_WINDOW_PERIODS = 4.0
+SUPERVISOR_FILTER_RATIO = 0.5
 
 
 def pipe_impedance(params: DrillStringParams) -> float:
@@ -152,6 +159,15 @@ def axial_stiffness(params: DrillStringParams) -> float:
     compliance = g.pipe_length / (e * area_p) + g.collar_length / (e * area_c)
     line = params["hoisting.line_stiffness"]
     return 1.0 / (compliance + 1.0 / line)
+
+
+def torsional_stiffness(params: DrillStringParams) -> float:
+    """Static torsional stiffness between top and bit (N.m/rad): pipe and collars in series,
+    k_t = G / (L_p / J_p + L_c / J_c) (752 N.m/rad at the defaults)."""
+    g = params.geometry
+    compliance = (g.pipe_length / polar_moment(g.pipe_outer_diameter, g.pipe_inner_diameter)
+                  + g.collar_length / polar_moment(g.collar_outer_diameter, g.collar_inner_diameter))
+    return params.material.shear_modulus / compliance
 
 
 def _top_drive(params: DrillStringParams) -> tuple[float, float]:
@@ -192,6 +208,27 @@ def z_torque_settings(params: DrillStringParams, highpass_time: float = 10.0,
     return {"kp": Z_TORQUE_KP_FACTOR * z, "ki": Z_TORQUE_KI_PER_INERTIA * inertia, "torque_limit": limit,
             "initial_torque": _start_torque(params, limit), "impedance": z, "highpass_time": highpass_time,
             "lowpass_time": lowpass_time, "initial_torque_mean": _start_torque(params, math.inf)}
+
+
+def supervised_speed_settings(params: DrillStringParams) -> dict:
+    """The supervised top drive: the stiff PI's gains (:func:`pi_settings`) and, for soft
+    mode, soft-speed's (:func:`soft_speed_settings`)."""
+    soft = soft_speed_settings(params)
+    return {**pi_settings(params), "soft_kp": soft["kp"], "soft_ki": soft["ki"]}
+
+
+def supervisor_settings(params: DrillStringParams, enabled: bool = True, rescue_speed: float = 0.0,
+                        rescue_wob: float = 0.0) -> dict:
+    """The stick-slip supervisor: the string's torsional stiffness (:func:`torsional_stiffness`),
+    a window of :data:`SUPERVISOR_WINDOW_PERIODS` stick-slip periods, the estimate's filter
+    :data:`SUPERVISOR_FILTER_RATIO` / w_s, the request at the operating point; ``rescue_*``
+    (0: keep the request) the set-point after detection."""
+    ws = stick_slip_frequency(params)
+    return {"torsional_stiffness": torsional_stiffness(params),
+            "window": SUPERVISOR_WINDOW_PERIODS * 2.0 * math.pi / ws,
+            "filter_time": SUPERVISOR_FILTER_RATIO / ws, "enabled": bool(enabled),
+            "rescue_speed": float(rescue_speed), "rescue_wob": float(rescue_wob),
+            "initial_speed": params.operating.omega, "initial_wob": params.operating.wob}
 
 
 def _wob_plant(params: DrillStringParams) -> tuple[float, float, object]:
