@@ -13,14 +13,28 @@ with the coefficient r = (Z_td - Z)/(Z_td + Z).  Choosing
     k_i = w_s^2 J_td       (the reactive part cancels at the stick-slip frequency w_s)
     k_p ~ Z                 (the resistive part matches the pipe: r ~ 0 at w_s)
 
-makes the top drive a damper of the string's first torsional mode.  A stiff PI
+would make the top drive an absorber of waves from a uniform pipe (Kyllingstad &
+Nessjoen's argument).  A stiff PI
 (k_p >> Z) gives r ~ 1: full reflection, stick-slip.
 
-The string is not a uniform pipe (drill collars, a bit), and the coefficient that
-absorbs best is not exactly k_p = Z: :func:`rig_control.tuning.soft_speed_settings`
-takes k_p = c Z with c = 10 chosen by measurement (closed-loop runs of the string in
-torque mode from rest at three WOBs; the sweep is in that module's docstring).
-The law itself only needs ``kp``, ``ki`` and ``torque_limit``.
+**Why the delivered tuning works is not the matched absorber.** The tuning of
+:func:`rig_control.tuning.soft_speed_settings` is k_p = 10 Z, chosen by measurement
+(closed-loop runs from rest at three WOBs; the sweep is in that module's docstring), and
+its reflection coefficient at w1 is 0.82, not 0: the string is no semi-infinite pipe.
+The mechanism (the project's linear model with the controller as a linear feedback,
+:mod:`drillrig.closed_loop`, ``python -m drillrig report``): the top drive of J_td =
+2900 kg.m2, against about 200 kg.m2 of string, tuned with k_i = w_s^2 J_td is itself an
+oscillator at w_s = w1, and the string's first mode splits into two roots near w1
+(2.34 and 2.71 rad/s at 10 Z); k_p is the damper between the two oscillators. The
+weaker root's damping ratio against k_p (default point, delay equations):
+
+    k_p = Z: 0.0078     3 Z: 0.025     10 Z: 0.072     30 Z: 0.024     100 Z: 0.0070
+
+(at 30 Z the pair has separated: one root at 1.98 rad/s damped 0.60, the other back at
+the string's mode, 2.59 rad/s, with the top nearly held). The stiff PI leaves the first
+mode at 0.0004 (|r| = 0.999), Z-Torque's matched top (|r| = 0.16) leaves no root near
+w1, its least damped one at 4.2 rad/s, 0.28. ``tests/test_closed_loop.py`` holds these
+numbers. The law itself only needs ``kp``, ``ki`` and ``torque_limit``.
 """
 from __future__ import annotations
 
