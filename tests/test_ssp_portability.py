@@ -28,7 +28,8 @@ from fmi_plumbing.variables import codes_text  # noqa: E402
 from pythonfmu.enums import Fmi2Status  # noqa: E402
 from rig_control import LAWS  # noqa: E402
 from rig_control.setpoints import MAX_POINTS, interpolate, parse_table  # noqa: E402
-from drillrig import CONTROLLERS, PARAMETER_SET, SCENARIOS, STEP, rig_parameters, write_rig_ssp  # noqa: E402
+from drillrig import (CONTROLLERS, PARAMETER_SET, SCENARIOS, STEP, rig_parameters, scenario_controllers,  # noqa: E402
+                      write_rig_ssp)
 from rigsim.ssp_writer import OMS_NS, SspWriter  # noqa: E402
 from rigsim.structure import Variable, choice_codes, parse_value  # noqa: E402
 from rigsim_fmus import ecos_cli_env, run_in_subprocess  # noqa: E402
@@ -207,8 +208,8 @@ def _bindings(ssp: Path):
 def test_every_binding_of_every_rig_ssp_is_real_integer_or_boolean(rig_dir, tmp_path):
     _, fmus = rig_dir
     import rigsim
-    for controller in CONTROLLERS:
-        for scenario in SCENARIOS:
+    for scenario in SCENARIOS:
+        for controller in scenario_controllers(scenario):      # rescue: the stiff PI it rescues
             ssp = write_rig_ssp(tmp_path / f"rig_{controller}_{scenario}.ssp", controller, fmus, scenario=scenario)
             found = list(_bindings(ssp))
             types = {typ.tag.split("}")[1] for _, _, typ in found}
