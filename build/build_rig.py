@@ -3,14 +3,14 @@
 
     python build/build_rig.py                          # out/rig/rig_{pi,soft_speed,z_torque}.ssp
     python build/build_rig.py --scenario startup       # another scenario's set-point tables
-    python build/build_rig.py --all-scenarios          # also rig_<controller>_<scenario>.ssp
+    python build/build_rig.py --all-scenarios          # also rig_<controller>_<scenario>.ssp (rescue: pi)
     python build/build_rig.py --check                  # and validate + initialize each one
 
 Inputs: ``drillstring.fmu`` (``build/build_fmu.py``; built if missing) and the controller
 FMUs in ``out/rig/`` (``build/build_controllers.py``; built if missing). Each SSP holds
 ``SystemStructure.ssd``, one ``resources/<component>.ssv`` per component (parameter set
 ``rig``: the tunings of ``rig_control.tuning``, the scenario's tables as Real breakpoints,
-the string's modes as Integer codes) and the FMUs; see :mod:`rigsim.rig` for the layout.
+the string's modes as Integer codes) and the FMUs; see :mod:`drillrig` for the layout.
 The SSPs are portable: only Real, Integer and Boolean values, OMSimulator's fixed-step
 annotation in the SSD, and the SSD's description says how to ask Ecos for the set
 (``ecos simulate --path rig_pi.ssp --parameterSet rig ...``). ``out/`` is git-ignored.
@@ -58,7 +58,7 @@ def _stale(fmu: Path, sources) -> bool:
 def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False) -> dict:
     """Paths of every FMU the rig uses (the advisor's too if asked), building the ones that
     are missing or older than their sources."""
-    from rigsim.rig import FMU_FILES
+    from drillrig import FMU_FILES
 
     if not advisor:
         FMU_FILES = {k: v for k, v in FMU_FILES.items() if k != "advisor"}
@@ -78,12 +78,12 @@ def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False) -> 
 def build(dest: Path = OUT, scenarios=("drill",), suffix_default=False, check=False,
           fmu_dir: Path = OUT, drillstring_fmu: Path = DRILLSTRING_FMU) -> list[Path]:
     """Write one SSP per controller and scenario; returns their paths."""
-    from rigsim.rig import CONTROLLERS, write_rig_ssp
+    from drillrig import scenario_controllers, write_rig_ssp
 
     fmus = ensure_fmus(Path(fmu_dir), Path(drillstring_fmu))
     written = []
     for scenario in scenarios:
-        for controller in CONTROLLERS:
+        for controller in scenario_controllers(scenario):
             name = (f"rig_{controller}.ssp" if scenario == "drill" and not suffix_default
                     else f"rig_{controller}_{scenario}.ssp")
             path = write_rig_ssp(Path(dest) / name, controller, fmus, scenario=scenario)
@@ -103,12 +103,14 @@ def main(argv=None) -> None:
     ap.add_argument("--dest", type=Path, default=OUT)
     ap.add_argument("--fmu-dir", type=Path, default=OUT, help="controller FMUs (default out/rig)")
     ap.add_argument("--drillstring-fmu", type=Path, default=DRILLSTRING_FMU)
-    ap.add_argument("--scenario", default="drill", choices=("drill", "startup", "connection"))
+    from drillrig import SCENARIOS
+
+    ap.add_argument("--scenario", default="drill", choices=SCENARIOS)
     ap.add_argument("--all-scenarios", action="store_true")
     ap.add_argument("--check", action="store_true", help="validate and initialize every SSP")
     a = ap.parse_args(argv)
     if a.all_scenarios:
-        build(a.dest, ("drill", "startup", "connection"), check=a.check, fmu_dir=a.fmu_dir,
+        build(a.dest, SCENARIOS, check=a.check, fmu_dir=a.fmu_dir,
               drillstring_fmu=a.drillstring_fmu)
     else:
         build(a.dest, (a.scenario,), check=a.check, fmu_dir=a.fmu_dir,
