@@ -55,14 +55,26 @@ def _stale(fmu: Path, sources) -> bool:
     return not fmu.exists() or fmu.stat().st_mtime < _newest_source(sources)
 
 
-def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False) -> dict:
+def case_fmu_path(fmu_dir: Path, case: Path) -> Path:
+    """Where the rig keeps the drill-string FMU of a case file (its defaults are the case:
+    ``build_fmu.py --params``), one per case file name."""
+    return Path(fmu_dir) / f"drillstring_{Path(case).stem}.fmu"
+
+
+def ensure_fmus(fmu_dir: Path, drillstring_fmu: Path, advisor: bool = False, case: Path | None = None) -> dict:
     """Paths of every FMU the rig uses (the advisor's too if asked), building the ones that
-    are missing or older than their sources."""
+    are missing or older than their sources.  ``case``: a real well's case file; the drill
+    string is then :func:`case_fmu_path`'s FMU, built with the case as its defaults (so the
+    SSP binds no String) and rebuilt when the case file or the sources change."""
     from drillrig import FMU_FILES
 
     if not advisor:
         FMU_FILES = {k: v for k, v in FMU_FILES.items() if k != "advisor"}
-    if _stale(drillstring_fmu, _STRING_SOURCES):
+    if case is not None:
+        drillstring_fmu = case_fmu_path(fmu_dir, case)
+        if _stale(drillstring_fmu, _STRING_SOURCES + (Path(case),)):
+            _run(ROOT / "build" / "build_fmu.py", "--params", str(case), "--dest", str(drillstring_fmu))
+    elif _stale(drillstring_fmu, _STRING_SOURCES):
         _run(ROOT / "build" / "build_fmu.py", "--dest", str(drillstring_fmu))
     fmus = {k: fmu_dir / v for k, v in FMU_FILES.items() if k != "drillstring"}
     sources = _CONTROLLER_SOURCES + (_STRING_SOURCES if advisor else ())

@@ -110,3 +110,41 @@ def test_build_refuses_a_bad_case_file_before_building(tmp_path):
     assert proc.returncode == 1 and not (tmp_path / "x.fmu").exists()
     assert "string.components[0].inner_diameter = 0.2 m: must be below" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+# --------------------------------------------------------------------------------------
+# the rig on a real well: off bottom, tunings from the case's string
+# --------------------------------------------------------------------------------------
+def test_rig_values_of_a_case_follow_its_string():
+    from drillrig import rig_parameters
+    from rig_control.tuning import pipe_impedance, stick_slip_frequency
+    case = DrillStringParams.from_toml(WELL_A)
+    values = rig_parameters("soft_speed", "off_bottom", case, omega=6.2832)
+    paper = rig_parameters("soft_speed", "off_bottom", None, omega=6.2832)
+    top = case.components[-1]                               # the drill pipe at the surface
+    z = top.polar_moment * (top.shear_modulus * top.density) ** 0.5
+    assert pipe_impedance(case) == pytest.approx(z, rel=1e-12)
+    assert values["controller"]["kp"] == pytest.approx(10 * z, rel=1e-12)
+    assert values["controller"]["ki"] == pytest.approx(stick_slip_frequency(case) ** 2 * 2000.0, rel=1e-12)
+    assert stick_slip_frequency(case) == pytest.approx(2 * np.pi * 0.2609, rel=1e-3)
+    assert values["controller"]["ki"] != paper["controller"]["ki"]
+    # off bottom: the case keeps its own clearance (5 m), the paper's string gets 1 m
+    assert "hoisting.initial_clearance" not in {k for k, v in values["drillstring"].items() if v}
+    assert paper["drillstring"]["hoisting.initial_clearance"] == 1.0
+    assert values["autodriller"]["off_bottom_hook_load"] == pytest.approx(550912.3, abs=1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller, low, high", [("pi", 0.8, np.inf), ("z_torque", 0.0, 0.3)])
+def test_well_a_off_bottom_start_up_in_the_rig(controller, low, high, tmp_path):
+    """The peer's observation, through the rig (case FMU, controller FMUs, SSP, FMPy master):
+    under the stiff PI the string sticks and slips off bottom at 60 rpm, under Z-torque not."""
+    import json
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "rig" / "run_rig.py"), "--params", str(WELL_A),
+                           "--scenario", "off_bottom", "--controller", controller, "--omega", "6.2832",
+                           "--out", str(tmp_path)], cwd=ROOT, env=clean_env(), capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert low < summary["severity"] < high
+    assert summary["mean_wob"] == 0.0 and summary["scenario"] == "off_bottom"

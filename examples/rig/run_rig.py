@@ -5,6 +5,13 @@
     python examples/rig/run_rig.py --controller pi --scenario drill --omega 40 --wob 60e3 --advisor on \\
         --start steady --t-end 300 --out out/rig_advisor
     python examples/rig/run_rig.py --scenario rescue --out out/rig_rescue      # --supervisor off to compare
+    python examples/rig/run_rig.py --params examples/cases/well_a.toml --scenario off_bottom \
+        --controller z_torque --omega 6.2832 --out out/rig_well_a    # a real well, off bottom at 60 rpm
+
+A case file with a real well (``[well]``, ``[[string.components]]``) runs the rig on that
+string: its drill-string FMU is built once with the case as its defaults
+(``out/rig/drillstring_<case>.fmu``, ``build_fmu.py --params``) and the controllers are
+tuned to its string (impedance of its top component, its first torsional frequency).
 
 Builds what is missing (drillstring.fmu, the controller FMUs), writes the rig variant as
 ``DIR/rig.ssp`` (layout: :mod:`drillrig`; set-points default to the schema's operating
@@ -321,10 +328,6 @@ def string_params(args):
     from drillstring import DrillStringParams
 
     base = DrillStringParams.from_toml(args.params) if args.params else DrillStringParams()
-    if base.well is not None:   # the rig's string FMU is the paper's string (issue 13 point 5)
-        raise SystemExit(f"{Path(sys.argv[0]).name}: error: --params {args.params}: the rig's drillstring.fmu "
-                         f"is built for the paper's string; a well case ([well], [[string.components]]) is not "
-                         f"run by the rig yet")
     changes = {}
     if args.start == "steady":
         changes["simulation.bit_speed_perturbation"] = 0.0
@@ -503,7 +506,9 @@ def main(argv=None) -> int:
     start = (params.operating.omega, params.operating.wob) if args.advisor is not None else None
     out = args.out.resolve()   # the co-simulation runs in a subprocess started in it
     out.mkdir(parents=True, exist_ok=True)
-    fmus = ensure_fmus(ROOT / "out" / "rig", ROOT / "drillstring.fmu", advisor=advisor)
+    # a real well's case: the drill string's FMU is built with the case as its defaults
+    case = args.params if params.well is not None else None
+    fmus = ensure_fmus(ROOT / "out" / "rig", ROOT / "drillstring.fmu", advisor=advisor, case=case)
     rescue = None
     if args.severity_map is not None:
         from drillrig.rescue import read_map, rescue_point

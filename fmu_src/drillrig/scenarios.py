@@ -1,13 +1,19 @@
 """The rig's scenarios as set-point tables (the ``setpoints`` component's strings)."""
 from __future__ import annotations
 
-__all__ = ["SCENARIOS", "SUPERVISED_SCENARIOS", "STARTUP_CLEARANCE", "PICKUP_VELOCITY", "PICKUP_TIME", "scenario_tables"]
+__all__ = ["SCENARIOS", "SUPERVISED_SCENARIOS", "STARTUP_CLEARANCE", "OFF_BOTTOM_CLEARANCE", "SPIN_UP_TIME",
+           "PICKUP_VELOCITY", "PICKUP_TIME", "scenario_tables"]
 
-SCENARIOS = ("drill", "startup", "connection", "rescue")
+SCENARIOS = ("drill", "startup", "connection", "rescue", "off_bottom")
 #: scenarios with the stick-slip supervisor (and the two-gain top drive)
 SUPERVISED_SCENARIOS = ("rescue",)
 #: startup: the bit starts this far off bottom [m]
 STARTUP_CLEARANCE = 0.05
+#: off_bottom: the bit's clearance [m] when the string's case has none (the paper's string,
+#: or a case on bottom); a case off bottom keeps its own (hole_depth - bit_depth)
+OFF_BOTTOM_CLEARANCE = 1.0
+#: off_bottom: the surface speed set-point ramps from rest to the request over this [s]
+SPIN_UP_TIME = 5.0
 #: connection: pick-up speed [m/s] (negative: up) and duration [s]
 PICKUP_VELOCITY, PICKUP_TIME = -0.05, 2.0
 
@@ -27,7 +33,11 @@ def scenario_tables(scenario: str, omega: float, wob: float) -> tuple[dict, dict
       0-10 s; at 12 s the autodriller takes over (block down at its ROP limit, tags
       bottom, holds the WOB);
     - ``connection``: drill to 30 s; pick up off bottom (manual hoist) 30-32 s; rotation
-      down 33-38 s, held at rest to 42 s, up again 42-47 s; automatic WOB from 48 s.
+      down 33-38 s, held at rest to 42 s, up again 42-47 s; automatic WOB from 48 s;
+    - ``off_bottom``: the string hanging at rest off bottom (:data:`OFF_BOTTOM_CLEARANCE`,
+      or a case's own clearance), the speed set-point ramped from rest to omega over
+      :data:`SPIN_UP_TIME` and held; no WOB, no hoisting: the start-up of rotation before
+      drilling, where along-string friction sticks a real well's string.
 
     Returns
     -------
@@ -52,4 +62,8 @@ def scenario_tables(scenario: str, omega: float, wob: float) -> tuple[dict, dict
                  "wob_table": _table([(0.0, W), (30.0, W), (30.0, 0.0), (48.0, 0.0), (48.0, W)]),
                  "hoist_table": _table([(0.0, 0.0), (30.0, 0.0), (30.0, PICKUP_VELOCITY),
                                         (t_up, PICKUP_VELOCITY), (t_up, 0.0)])}, {}, True)
+    if scenario == "off_bottom":
+        return ({"speed_table": _table([(0.0, 0.0), (SPIN_UP_TIME, w)]), "wob_table": _table([(0.0, 0.0)]),
+                 "hoist_table": _table([(0.0, 0.0)])},
+                {"hoisting.initial_clearance": OFF_BOTTOM_CLEARANCE}, False)
     raise ValueError(f"scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")

@@ -51,7 +51,10 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
     if controller not in CONTROLLERS:
         raise ValueError(f"controller {controller!r}: choose one of {', '.join(CONTROLLERS)}")
     base = dict(params.to_dict() if hasattr(params, "to_dict") else (params or {}))
-    defaults = DrillStringParams(base)
+    # a real well's case ([well], [string]: tables, not schema values) rides along; the
+    # string's FMU holds it (build_fmu.py --params), the SSP binds the scalar values only
+    case = params.case_tables() if hasattr(params, "case_tables") else {}
+    defaults = DrillStringParams({**base, **case})
     omega = float(defaults.operating.omega if omega is None else omega)
     wob = float(defaults.operating.wob if wob is None else wob)
     if advisor and scenario != "drill":
@@ -61,10 +64,12 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
     if supervised and controller != "pi":
         raise ValueError(f"scenario {scenario!r} rescues the stiff PI: controller 'pi' only (got {controller!r})")
     tables, string_overrides, on_bottom = scenario_tables(scenario, omega, wob)
+    if defaults.well is not None and defaults.well.bottom > defaults.well.bit_depth:
+        string_overrides.pop("hoisting.initial_clearance", None)   # the case's own clearance
     start_omega, start_wob = (omega, wob) if start is None else (float(start[0]), float(start[1]))
     overrides = {**base, "operating.omega": start_omega, "operating.wob": start_wob,
                  "top_drive.mode": "torque", "hoisting.mode": "block_velocity", **string_overrides}
-    p = DrillStringParams(overrides)
+    p = DrillStringParams({**overrides, **case})
     settings = {"pi": tuning.pi_settings, "soft_speed": tuning.soft_speed_settings,
                 "z_torque": tuning.z_torque_settings}[controller](p)
     if supervised:
@@ -75,7 +80,7 @@ def rig_parameters(controller: str, scenario: str = "drill", params=None, omega=
         # drive under this PI loop (stability.top_boundary = 'speed_loop')
         overrides.update({"stability.top_boundary": "speed_loop", "stability.speed_kp": settings["kp"],
                           "stability.speed_ki": settings["ki"]})
-        p = DrillStringParams(overrides)
+        p = DrillStringParams({**overrides, **case})
     string_values = dict(overrides)
     values = {"setpoints": tables, "controller": settings, "autodriller": auto,
               "drillstring": string_values}
