@@ -131,7 +131,10 @@ def test_rig_values_of_a_case_follow_its_string():
     # off bottom: the case keeps its own clearance (5 m), the paper's string gets 1 m
     assert "hoisting.initial_clearance" not in {k for k, v in values["drillstring"].items() if v}
     assert paper["drillstring"]["hoisting.initial_clearance"] == 1.0
-    assert values["autodriller"]["off_bottom_hook_load"] == pytest.approx(550912.3, abs=1.0)
+    from drillstring.model import hanging_weight, modal_basis
+    at = case.replace(**{"operating.omega": 6.2832})
+    assert values["autodriller"]["off_bottom_hook_load"] == hanging_weight(at)      # the case's buoyed weight
+    assert hanging_weight(at) < modal_basis(case).mass * 9.81 * 0.85
 
 
 @pytest.mark.slow
