@@ -37,8 +37,8 @@ def case_fmu(tmp_path_factory) -> Path:
 _RUN = r'''
 from fmpy import simulate_fmu
 r = simulate_fmu({fmu!r}, stop_time=8.0, output_interval=0.05, start_values={start!r},
-                 output=["bit_speed", "surface_torque", "measured_hook_load", "off_bottom"])
-for name in ("bit_speed", "surface_torque", "measured_hook_load", "off_bottom"):
+                 output=["bit_speed", "surface_torque", "measured_hook_load", "off_bottom", "growth_rate"])
+for name in ("bit_speed", "surface_torque", "measured_hook_load", "off_bottom", "growth_rate"):
     out[name] = np.asarray(r[name], dtype=float)
 '''
 
@@ -64,6 +64,10 @@ def test_case_fmu_runs_the_well_as_the_simulator_does(case_fmu, tmp_path):
     np.testing.assert_allclose(fmu["bit_speed"], ref.bit_speed, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fmu["measured_hook_load"], ref.measured_hook_load, rtol=1e-12)
     assert ref.measured_hook_load[0] == pytest.approx(550912.3, abs=0.5)   # buoyed axial weight less the mud
+    # the margin output: the chart's dominant root of the case at its operating point (on bottom)
+    from drillstring_stability.margin import MarginMonitor
+    expected = MarginMonitor(DrillStringParams.from_toml(WELL_A)).margin.growth_rate
+    assert np.isfinite(expected) and fmu["growth_rate"][-1] == pytest.approx(expected, rel=1e-9)
 
 
 def test_the_case_parameter_takes_a_path_or_the_text(fmu_path, case_fmu, tmp_path):

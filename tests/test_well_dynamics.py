@@ -243,3 +243,25 @@ def test_mode_cutoff_convergence_of_the_off_bottom_stick_slip():
     assert period == pytest.approx(period_ref, rel=0.005)
     assert amp == pytest.approx(amp_ref, rel=0.01)
     assert torque == pytest.approx(torque_ref, rel=0.02)
+
+
+# --------------------------------------------------------------------------------------
+# the commands on a case: chart, severity, modes
+# --------------------------------------------------------------------------------------
+def test_chart_severity_and_modes_commands_take_a_case(tmp_path):
+    import json
+    from drillstring_stability.cli import main
+    on_bottom = ["--params", str(WELL_A), "--set", "well.hole_depth=2500"]
+    assert main(["chart", *on_bottom, "--omega", "30:30:1", "--wob", "20e3:50e3:4", "--out", str(tmp_path / "c"),
+                 "--no-plot"]) == 0
+    chart = json.loads((tmp_path / "c" / "chart.json").read_text())
+    # Well A's upper W0 boundary at 30 rad/s (the 60 x 60 chart of docs/wells.md: 34.22 kN)
+    assert chart["upper_boundary"][0] == pytest.approx(34.2e3, abs=0.3e3)
+    assert main(["severity", *on_bottom, "--omega", "30:30:1", "--wob", "60e3:60e3:1", "--t-end", "10",
+                 "--workers", "1", "--out", str(tmp_path / "s"), "--no-plot"]) == 0
+    sev = json.loads((tmp_path / "s" / "severity.json").read_text())
+    assert sev["counts"]["ok"] == 1
+    assert main(["modes", "--params", str(WELL_A), "--out", str(tmp_path / "m")]) == 0
+    modes = json.loads((tmp_path / "m" / "modes.json").read_text())
+    assert modes["torsional_hz"][0] == pytest.approx(0.2609, abs=5e-4) and len(modes["axial_hz"]) == 3
+    assert "top held" in modes["boundary_conditions"]["torsional"]
