@@ -21,6 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .galerkin import galerkin_matrices
 from .laws import friction_coefficient, hb_slope_array, hb_stress_array, rayleigh_coefficients
 from .modes import BarModes, axial_modes, torsional_modes
 from .params import DrillStringParams, ParameterError
@@ -193,18 +194,8 @@ def _modal_basis_cached(key: tuple) -> ModalBasis:
     mud_eta, _ = ax.evaluate(mud_x)
     mud_psi, _ = to.evaluate(mud_x)
 
-    def gram(f, a, b):  # integral f a b^T
-        return (a * (f * w)) @ b.T
-
-    # Galerkin of Eq. (20): rho A [u_tt + 2 u_r' u_xt + u_r'' (1 + u_x) + u_r'^2 u_xx] = EA u_xx ...
-    M1 = gram(rho * A_q, eta, eta)
-    K1 = gram(E * A_q, deta, deta)          # int EA eta' eta'^T (weak form, free ends)
-    C2 = gram(rho * A_q, eta, deta)         # int rho A eta eta'^T  (also K3)
-    K2 = -gram(rho * A_q, deta, deta)       # int rho A eta eta''^T by parts (junction terms cancel)
-    M2 = gram(rho * J_q, psi, psi)
-    K4 = gram(G * J_q, dpsi, dpsi)
-    C4 = gram(rho * J_q, psi, dpsi)         # also K6
-    K5 = -gram(rho * J_q, dpsi, dpsi)
+    g = galerkin_matrices(w, eta, deta, psi, dpsi, rho * A_q, E * A_q, rho * J_q, G * J_q)   # Eqs. (49)-(50)
+    M1, K1, C2, K2, M2, K4, C4, K5 = (g[k] for k in ("M1", "K1", "C2", "K2", "M2", "K4", "C4", "K5"))
     ra = rayleigh_coefficients(v["damping.axial_ratio"], *ax_all.frequency[:2])
     rt = rayleigh_coefficients(v["damping.torsional_ratio"], *to_all.frequency[:2])
     C1 = ra[0] * M1 + ra[1] * K1            # Eq. (31)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .galerkin import galerkin_matrices
 from .laws import rayleigh_coefficients
 from .laws import wall_friction_law as wall_friction   # on arrays (the kernel: laws.wall_friction)
 from .section_modes import AXIAL_FREE_FREE, TORSIONAL_FIXED_FREE, SectionModes, section_modes
@@ -171,11 +172,8 @@ def well_basis(params):
     mud_eta, mud_deta = ax.evaluate(mud_x)
     mud_psi, _ = to.evaluate(mud_x)
 
-    def gram(f, a, b):  # integral f a b^T
-        return (a * (f * w)) @ b.T
-
-    M1, K1, C2, K2 = gram(m_q, eta, eta), gram(EA_q, deta, deta), gram(m_q, eta, deta), -gram(m_q, deta, deta)
-    M2, K4, C4, K5 = gram(I_q, psi, psi), gram(GJ_q, dpsi, dpsi), gram(I_q, psi, dpsi), -gram(I_q, dpsi, dpsi)
+    g = galerkin_matrices(w, eta, deta, psi, dpsi, m_q, EA_q, I_q, GJ_q)        # Eqs. (49)-(50)
+    M1, K1, C2, K2, M2, K4, C4, K5 = (g[k] for k in ("M1", "K1", "C2", "K2", "M2", "K4", "C4", "K5"))
     ra = rayleigh_coefficients(v["damping.axial_ratio"], *ax_two.frequency[:2])
     rt = rayleigh_coefficients(v["damping.torsional_ratio"], *to_two.frequency[:2])
     hole = params.well.hole_diameter if params.well.hole_diameter is not None else v["geometry.borehole_diameter"]
