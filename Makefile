@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test fmu rig-fmus rig bench clean venv
+.PHONY: demo test fmu rig-fmus rig bench clean venv browser
 
 venv: $(STAMP)
 
@@ -31,7 +31,11 @@ demo: $(STAMP)
 	$(PY) examples/fmu_demo.py drillstring.fmu demo_out
 	@echo "demo: stability report demo_out/report.html, FMU run demo_out/fmu_simulation.png"
 
-test: $(STAMP)
+# the explorer's browser test needs Debian's chromium and chromedriver (installed when missing)
+browser:
+	sh build/ensure_chromium.sh
+
+test: $(STAMP) browser
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
@@ -44,6 +48,7 @@ bench: $(STAMP)
 	$(PY) build/build_rig.py
 	$(PY) benchmarks/bench_rig.py
 	$(PY) benchmarks/bench_severity.py
+	$(PY) benchmarks/bench_explore.py
 
 clean:
 	rm -rf $(VENV) demo_out drillstring.fmu out

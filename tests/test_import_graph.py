@@ -10,6 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {"drillstring": ROOT / "fmu_src" / "drillstring",
             "drillstring_stability": ROOT / "stability" / "drillstring_stability",
+            "drillstring_stability.explore": ROOT / "stability" / "drillstring_stability" / "explore",
             "fmi_plumbing": ROOT / "fmu_src" / "fmi_plumbing",
             "rig_control": ROOT / "fmu_src" / "rig_control",
             "rigsim": ROOT / "fmu_src" / "rigsim"}
@@ -25,7 +26,7 @@ def _graph(package: str, folder: Path) -> dict[str, set[str]]:
                 if node.level == 1 and node.module:                      # from .x import y
                     target = node.module.split(".")[0]
                 elif node.level == 0 and node.module and node.module.startswith(package + "."):
-                    target = node.module.split(".")[1]                   # from package.x import y
+                    target = node.module[len(package) + 1:].split(".")[0]  # from package.x import y
                 elif node.level == 1 and node.module is None:            # from . import x, y
                     graph[m] |= {a.name for a in node.names if a.name in modules}
                     continue
@@ -70,3 +71,14 @@ def test_no_import_circle(package):
 def test_the_check_finds_a_circle():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_nothing_outside_the_explorer_imports_it():
+    # the web app is a leaf: the CLI reaches it only inside its ``explore`` command
+    pkg = PACKAGES["drillstring_stability"]
+    for path in pkg.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        top_level = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+        for node in top_level:
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else [a.name for a in node.names]
+            assert not any("explore" in n for n in names), (path.name, names)

@@ -29,3 +29,43 @@ def test_importing_rig_control_loads_no_numpy():
         "import rig_control, rig_control.pi, rig_control.soft_speed, rig_control.z_torque, "
         "rig_control.autodriller, rig_control.setpoints",
         ("numpy", "drillstring", "fmpy", "pythonfmu"))
+
+
+#: the explorer's web stack (the ``explore`` extra) and its browser driver
+WEB_STACK = ("dash", "flask", "werkzeug", "plotly", "selenium")
+
+
+def test_drillstring_and_the_fmu_side_import_no_web_stack():
+    _assert_imports_load_none_of(
+        "import drillstring, drillstring.simulator, drillstring.model, drillstring.torque_drag, "
+        "rig_control, rig_control.advisor, rig_control.tuning, rigsim, rigsim.rig, value_ranges",
+        WEB_STACK + ("drillstring_stability",))
+
+
+def test_the_stability_tools_computing_modules_import_no_web_stack():
+    _assert_imports_load_none_of(
+        "import drillstring_stability, drillstring_stability.chart, drillstring_stability.fast, "
+        "drillstring_stability.severity, drillstring_stability.sweep, drillstring_stability.studies, "
+        "drillstring_stability.report, drillstring_stability.margin, drillstring_stability.executors, "
+        "drillstring_stability.plotting, drillstring_stability.cli", WEB_STACK)
+
+
+def test_the_explorers_work_imports_no_web_stack():
+    # only explore.app, .layout and .callbacks import Dash; the work runs without it
+    _assert_imports_load_none_of(
+        "import drillstring_stability.explore, drillstring_stability.explore.form, "
+        "drillstring_stability.explore.session, drillstring_stability.explore.jobs, "
+        "drillstring_stability.explore.child, drillstring_stability.explore.point_run, "
+        "drillstring_stability.explore.rig_compare, drillstring_stability.explore.exports, "
+        "drillstring_stability.explore.figures", WEB_STACK)
+
+
+def test_the_fmus_ship_no_web_stack():
+    # the FMUs' bundled packages are the model's and the controller laws': none is the explorer
+    import pathlib
+    root = pathlib.Path(__file__).resolve().parents[1]
+    for folder in ("fmu_src", ):
+        for path in (root / folder).rglob("*.py"):
+            text = path.read_text()
+            for name in WEB_STACK + ("drillstring_stability.explore",):
+                assert f"import {name}" not in text and f"from {name}" not in text, (path, name)

@@ -1,4 +1,4 @@
-"""Command line: ``python -m drillstring_stability {chart,severity,sweep,report,demo,torque-drag,params} ...``.
+"""Command line: ``python -m drillstring_stability {chart,severity,sweep,report,demo,torque-drag,explore,params} ...``.
 
 Examples::
 
@@ -13,6 +13,7 @@ Examples::
     python -m drillstring_stability severity --scheduler tcp://10.0.0.5:8786 --out sev_out
     python -m drillstring_stability sweep --spec spec.toml --out sweep_out
     python -m drillstring_stability torque-drag --params examples/cases/well_a.toml --out td_out
+    python -m drillstring_stability explore --params my.toml --port 8050
 
 Ranges are ``start:stop:count`` (``count`` evenly spaced values including both ends; a
 count of 1 means the single value ``start``; a bare number is that single value); Omega in
@@ -101,6 +102,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if not math.isfinite(v) or not v.is_integer() or v < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return int(v)
+
+
+def _port(text: str) -> int:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (an integer in [1, 65535])") from None
+    if not (math.isfinite(v) and v.is_integer() and 1 <= v <= 65535):
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed is an integer in [1, 65535]")
     return int(v)
 
 
@@ -253,6 +264,9 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
+    if args.study == "severity" and args.params is not None:
+        raise UsageError(f"--params {args.params}: applies to --study paper and default (the severity "
+                         "study's cases are its own)")
     if args.study == "severity":
         from .report import build_severity_report
         with _backend(args) as backend:
@@ -260,7 +274,9 @@ def cmd_report(args) -> int:
                                   progress=_wants_progress(args))
         return 0
     from .report import build_report
-    build_report(args.study, args.out, p=args.p, progress=_wants_progress(args), grid=args.grid)
+    params = _load_params(args.params, []) if args.params is not None else None
+    build_report(args.study, args.out, p=args.p, progress=_wants_progress(args), grid=args.grid,
+                 params=params)
     return 0
 
 
@@ -295,6 +311,25 @@ def cmd_torque_drag(args) -> int:
     return 0
 
 
+def cmd_explore(args) -> int:
+    from .explore import missing_framework
+    missing = missing_framework()
+    if missing:
+        raise UsageError(missing)
+    params = _load_params(args.params, args.set)
+    from .explore.app import port_problem, serve
+    from .explore.session import ChartRequest
+    request = ChartRequest(n=args.grid)
+    problems = request.problems()
+    if problems:
+        raise UsageError(f"--grid: {problems[0]}")
+    problem = port_problem(args.host, args.port)
+    if problem:
+        raise UsageError(problem)
+    serve(params, args.port, host=args.host, request=request)
+    return 0
+
+
 def cmd_params(args) -> int:
     params = _load_params(args.params, args.set, case="allow")
     if args.out in (None, "-"):
@@ -314,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m drillstring_stability",
         description="Stability charts of steady drilling (semi-discretization of the linearised "
                     "drill-string model with Herschel-Bulkley mud).")
-    sub = ap.add_subparsers(dest="command", metavar="{chart,severity,sweep,report,demo,torque-drag,params}")
+    sub = ap.add_subparsers(dest="command", metavar="{chart,severity,sweep,report,demo,torque-drag,explore,params}")
     sub.required = True
 
     def common(sp, params=True):
@@ -388,6 +423,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "as report.md/html")
     common(r, params=False)
     r.add_argument("--study", choices=["paper", "default", "severity"], default="paper")
+    r.add_argument("--params", metavar="FILE.toml", default=None,
+                   help="parameters every case starts from (default: the calibrated defaults)")
     r.add_argument("--out", required=True, metavar="DIR")
     r.add_argument("--p", type=_positive_int, default=DEFAULT_P)
     r.add_argument("--grid", type=_positive_int, default=None,
@@ -412,6 +449,15 @@ def build_parser() -> argparse.ArgumentParser:
     td.add_argument("--no-plot", action="store_true", help="skip torque_drag.png")
     td.add_argument("--out", required=True, metavar="DIR", help="output directory")
     td.set_defaults(func=cmd_torque_drag)
+
+    ex = sub.add_parser("explore", help="the stability explorer: a local web app (chart live, the nonlinear "
+                                        "run and the rig's controllers at a clicked point, exports)")
+    common(ex)
+    ex.add_argument("--port", type=_port, default=8050, help="port to listen on (default 8050)")
+    ex.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine)")
+    ex.add_argument("--grid", type=_positive_int, default=60, metavar="N",
+                    help="chart points per axis at start (default 60)")
+    ex.set_defaults(func=cmd_explore)
 
     p = sub.add_parser("params", help="write the default parameters as TOML (a start for my.toml)")
     common(p)

@@ -262,21 +262,35 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, desc="stability report", unit="case", file=sys.stderr)
 
 
+def _changes_from_defaults(params: DrillStringParams) -> dict:
+    return {k: v for k, v in params.to_dict().items() if v != FIELDS[k].default}
+
+
+def _on_params(studies: tuple[Study, ...], changes: dict) -> tuple[Study, ...]:
+    """The studies with ``changes`` (from the defaults) under each study's own base."""
+    import dataclasses
+    return tuple(dataclasses.replace(s, base={**changes, **s.base}) for s in studies)
+
+
 def build_report(study: str = "paper", out: str | Path = "report_out", p: int = DEFAULT_P,
                  progress: bool = True, grid: int | None = None, write_chart_files: bool | None = None,
-                 log=print) -> ReportResult:
+                 log=print, params: DrillStringParams | None = None) -> ReportResult:
     """Run the studies of ``study`` ("paper" or "default") and write the report into ``out``.
 
     ``grid`` overrides the number of points per axis of every chart (default: the
     studies' 40 x 40 or so).  With ``write_chart_files`` (default: for "default") the
-    single chart's chart.csv, boundary.csv and chart.json are written too.
+    single chart's chart.csv, boundary.csv and chart.json are written too.  ``params``
+    (default: the calibrated defaults) are the parameters every case starts from (a
+    study's own settings, e.g. the paper's 1 + 1 modes, on top).
     """
     if study not in STUDIES:
         raise ValueError(f"study: unknown study {study!r}; choose one of {', '.join(STUDIES)}")
     t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    studies: tuple[Study, ...] = STUDIES[study]
+    params = params if params is not None else DrillStringParams()
+    changes = _changes_from_defaults(params)
+    studies: tuple[Study, ...] = _on_params(STUDIES[study], changes)
     write_chart_files = (study == "default") if write_chart_files is None else write_chart_files
     bar = _progress(sum(len(s.cases) for s in studies), progress)
     results = []
@@ -291,16 +305,18 @@ def build_report(study: str = "paper", out: str | Path = "report_out", p: int = 
     finally:
         if bar is not None:
             bar.close()
-    decay = decay_time_points(DrillStringParams(), p=p)
-    pconv = p_convergence(DrillStringParams())
+    decay = decay_time_points(params, p=p)
+    pconv = p_convergence(params)
     elapsed_compute = time.perf_counter() - t0
 
     doc = Doc()
     title = ("Stability of steady drilling with Herschel-Bulkley mud: the paper's studies"
-             if study == "paper" else "Stability chart at the calibrated defaults")
+             if study == "paper" else "Stability chart at the calibrated defaults" if not changes
+             else "Stability chart at the given parameters")
     doc.h(1, title)
+    given = " --params case.toml" if changes else ""
     doc.p(f"Generated {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} by "
-          f"`python -m drillstring_stability report --study {study}` (Python "
+          f"`python -m drillstring_stability report --study {study}{given}` (Python "
           f"{platform.python_version()}, numpy {np.__version__}). Semi-discretization with "
           f"p = {p} steps per delay; boundaries are refined by root finding on the growth rate "
           f"(real part of the dominant root), not by thresholds on the spectral radius.")
@@ -313,9 +329,10 @@ def build_report(study: str = "paper", out: str | Path = "report_out", p: int = 
             rows.append([r.study.figure, c.paper, c.model, f"**{c.verdict}**"])
     doc.table(["figure", "paper", "model", "verdict"], rows)
 
-    _method_section(doc, pconv, p)
+    where = "the given parameters" if changes else "the defaults"
+    _method_section(doc, pconv, p, where)
     _calibration_section(doc)
-    _decay_section(doc, decay)
+    _decay_section(doc, decay, where)
 
     images_all = []
     for r in results:
@@ -357,6 +374,10 @@ def build_report(study: str = "paper", out: str | Path = "report_out", p: int = 
           "(`python -m drillstring_stability params --out my.toml` writes this file).")
     (out / "params").mkdir(exist_ok=True)
     DrillStringParams().to_toml(out / "params" / "defaults.toml")
+    if changes:
+        params.to_toml(out / "params" / "case.toml")
+        doc.p(f"The parameters given ([params/case.toml](params/case.toml)) differ from the defaults in: "
+              f"{format_changes(changes)}.")
     doc.code(DrillStringParams().to_toml())
     elapsed = time.perf_counter() - t0
     doc.p(f"Run time: {elapsed:.1f} s ({elapsed_compute:.1f} s computing).")
@@ -369,7 +390,7 @@ def build_report(study: str = "paper", out: str | Path = "report_out", p: int = 
     return ReportResult(out, md, ht, results, elapsed)
 
 
-def _method_section(doc: Doc, pconv, p):
+def _method_section(doc: Doc, pconv, p, where: str = "the defaults"):
     doc.h(2, "Method", "method")
     doc.p("The model is linearised about steady drilling (delay frozen at tau0 = 2 pi/(n Omega), "
           "its first-order effect on the depth of cut kept), giving z' = A z + B y(t - tau0). "
@@ -383,7 +404,7 @@ def _method_section(doc: Doc, pconv, p):
           "unstable -> stable change going up in Omega (low-speed boundary), each refined by a "
           "bracketing root finder (Illinois regula falsi with bisection fall-back, relative "
           "tolerance 1e-6). Points without cutting (W0 <= sigma a l) are marked 'no cutting'.")
-    doc.p("Convergence in p (defaults, W0 boundary at 20 rad/s): "
+    doc.p(f"Convergence in p ({where}, W0 boundary at 20 rad/s): "
           + ", ".join(f"p = {q}: {w / 1e3:.4f} kN" for q, w in pconv)
           + f". The difference p = {p} -> 80 is "
           + f"{abs(dict(pconv).get(p, pconv[1][1]) - pconv[-1][1]):.2f} N (second-order convergence).")
@@ -409,9 +430,9 @@ def _calibration_section(doc: Doc):
           "boundary at 20 rad/s at about 44.6 kN (1 + 1 modes).")
 
 
-def _decay_section(doc: Doc, decay):
+def _decay_section(doc: Doc, decay, where: str = "the defaults"):
     doc.h(2, "Near-boundary decay times (Figs. 4-5)", "decay")
-    doc.p("Dominant root at the defaults (4 axial + 1 torsional modes): real part (growth "
+    doc.p(f"Dominant root at {where}: real part (growth "
           "rate), decay time -1/growth and frequency. Near the upper boundary the dominant root "
           "is the first torsional mode (about 2.55 rad/s, 0.41 Hz) and is barely damped: at the "
           "paper's points B and A a disturbance decays or grows with a time constant of hours, "

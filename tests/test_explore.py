@@ -1,0 +1,306 @@
+"""The stability explorer without a browser: the form against the schema, the charts
+against compute_chart, the point run against the severity module, jobs and cancelling,
+the rig comparison against run_rig.py's own summary, the exports, the command line."""
+from __future__ import annotations
+
+import csv
+import io
+import os
+import subprocess
+import sys
+import threading
+import time
+import zipfile
+
+import numpy as np
+import pytest
+
+from drillstring import DrillStringParams
+from drillstring.params import FIELDS, SCHEMA
+from drillstring_stability import compute_chart
+from drillstring_stability.explore import exports, figures
+from drillstring_stability.explore.form import SLIDERS, form_groups, parse_value, read_form
+from drillstring_stability.explore.jobs import Cancelled, JobFailed, JobRunner, Progress
+from drillstring_stability.explore.point_run import point_params, run_at
+from drillstring_stability.explore.session import ChartRequest, Explorer
+from drillstring_stability.severity import RunSettings, run_point
+
+ENV = {**os.environ, "MPLBACKEND": "Agg"}
+SMALL = ChartRequest(omega=(10.0, 40.0), wob=(20e3, 60e3), n=12)
+
+
+def wait_for(runner: JobRunner, state="running", timeout=300.0) -> dict:
+    """The runner's job once it is no longer in ``state`` (a guard against a hang, not a timing)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        snap = runner.snapshot()
+        if snap["state"] != state:
+            return snap
+        time.sleep(0.02)
+    raise AssertionError(f"job still {state} after {timeout} s: {runner.snapshot()}")
+
+
+# --------------------------------------------------------------------------------------
+# the form
+# --------------------------------------------------------------------------------------
+def test_the_form_has_every_schema_field_with_its_unit_range_and_provenance():
+    rows = {r.path: r for _, _, _, group in form_groups() for r in group}
+    assert list(rows) == list(FIELDS)
+    assert [g for g, *_ in form_groups()] == [g.name for g in SCHEMA]
+    for path, f in FIELDS.items():
+        assert (rows[path].unit, rows[path].allowed, rows[path].provenance) == (f.unit, f.range_text(), f.provenance)
+    assert {p for p, r in rows.items() if r.slider} == set(SLIDERS) == {
+        "mud.k_f", "mud.n_f", "mud.tau_y", "geometry.pipe_length", "geometry.collar_length", "bit.wear_flat_length"}
+
+
+@pytest.mark.parametrize("path, text, value", [("mud.k_f", "-1", -1.0), ("mud.n_f", "1.5", 1.5),
+                                               ("bit.n_blades", "2.5", 2.5), ("mud.k_f", "abc", "abc"),
+                                               ("mud.tau_y", "nan", float("nan"))])
+def test_a_bad_entry_is_refused_with_the_schemas_own_message(path, text, value):
+    parsed, problem = parse_value(path, text)
+    assert parsed is None
+    assert problem == FIELDS[path].check(value)
+    assert path in problem and "\n" not in problem
+
+
+def test_good_entries_become_parameters_and_relations_are_checked():
+    ok = read_form({"mud.k_f": " 3 ", "bit.n_blades": "5", "mud.on_axial": [], "top_drive.mode": "torque"})
+    assert ok.params == DrillStringParams(**{"mud.k_f": 3.0, "bit.n_blades": 5, "mud.on_axial": False,
+                                             "top_drive.mode": "torque"})
+    assert isinstance(ok.params["bit.n_blades"], int)
+    bad = read_form({"operating.wob": "1000"})        # below the friction-only load sigma*a*l
+    assert bad.params is None
+    assert bad.field_errors["operating.wob"].startswith("operating.wob = 1000.0 N: must exceed")
+    assert bad.problems == [bad.field_errors["operating.wob"]]
+
+
+# --------------------------------------------------------------------------------------
+# charts and figures
+# --------------------------------------------------------------------------------------
+def test_the_explorers_chart_is_the_chart_commands_and_keeps_the_one_before():
+    ex = Explorer()
+    first = ex.chart(DrillStringParams(), SMALL)
+    thin = DrillStringParams(**{"mud.k_f": 1.2})
+    second = ex.chart(thin, SMALL)
+    ref = compute_chart(thin, *SMALL.grids())
+    np.testing.assert_array_equal(second.upper_boundary, ref.upper_boundary)
+    np.testing.assert_array_equal(second.low_speed_boundary, ref.low_speed_boundary)
+    np.testing.assert_array_equal(second.growth_rate, ref.growth_rate)
+    assert ex.previous is first and ex.current is second
+    assert ex.chart(thin, ChartRequest(omega=(10.0, 40.0), wob=(20e3, 60e3), n=8)) is not second
+    assert ex.previous is first                       # a new grid is not a new comparison
+
+
+def test_the_chart_figure_draws_the_charts_boundaries():
+    ex = Explorer()
+    old = ex.chart(DrillStringParams(), SMALL)
+    new = ex.chart(DrillStringParams(**{"mud.k_f": 3.0}), SMALL)
+    fig = figures.chart_figure(new, old, point=(20.0, 40e3))
+    traces = {t["name"]: t for t in fig["data"]}
+    up = np.array([np.nan if y is None else y for y in traces["W0 boundary"]["y"]])
+    np.testing.assert_allclose(up * 1e3, new.upper_boundary, rtol=1e-15)
+    prev = np.array([np.nan if y is None else y for y in traces["previous W0 boundary"]["y"]])
+    np.testing.assert_allclose(prev * 1e3, old.upper_boundary, rtol=1e-15)
+    assert traces["selected point"]["x"] == [20.0] and traces["selected point"]["y"] == [40.0]
+    assert np.isfinite(new.upper_boundary).sum() > 3 and np.nanmin(up * 1e3 - old.upper_boundary) > 1e3
+
+
+def test_a_bad_chart_request_says_what_is_allowed():
+    assert ChartRequest(omega=(30.0, 10.0)).problems() == [
+        "Omega range = 30..10 rad/s: allowed is low < high, both finite"]
+    assert ChartRequest(n=1).problems() == ["grid = 1 points per axis: allowed is an integer in [2, 200]"]
+
+
+# --------------------------------------------------------------------------------------
+# jobs
+# --------------------------------------------------------------------------------------
+def test_a_job_reports_progress_is_cancelled_and_failures_are_one_line():
+    gate = threading.Event()
+
+    def work(progress: Progress):
+        progress.report(0.5, "half")
+        gate.set()
+        while True:
+            progress.check()
+            time.sleep(0.01)
+
+    runner = JobRunner()
+    runner.start("point", work)
+    gate.wait(60)
+    assert runner.snapshot()["fraction"] == 0.5 and runner.snapshot()["message"] == "half"
+    runner.cancel()
+    assert wait_for(runner)["state"] == "cancelled"
+
+    def fails(progress):
+        raise JobFailed("mud.k_f = 60 Pa.s^n: allowed is a finite number in [0, 50] Pa.s^n")
+
+    runner.start("point", fails)
+    snap = wait_for(runner)
+    assert (snap["state"], snap["error"]) == ("failed", "mud.k_f = 60 Pa.s^n: allowed is a finite number in [0, 50] Pa.s^n")
+
+
+def test_the_point_run_is_the_severity_modules_run():
+    params = DrillStringParams(**{"mud.k_f": 3.0})
+    run = run_at(Progress(), params, 30.0, 40e3)
+    ref = run_point(params.replace(**{"operating.omega": 30.0, "operating.wob": 40e3}), RunSettings())
+    assert run["summary"]["severity"] == pytest.approx(ref["severity"], rel=1e-12, abs=1e-15)
+    for key in ("stick_fraction", "mean_rop", "peak_surface_torque", "mean_bit_speed"):
+        assert run["summary"][key] == pytest.approx(ref[key], rel=1e-12, abs=1e-15), key
+    assert len(run["time"]) == 6001 and run["time"][-1] == pytest.approx(60.0)
+    assert set(run["traces"]) == {"bit_speed", "wob", "tob", "surface_torque"}
+    keep = np.asarray(run["time"]) >= 30.0 - 1e-9
+    b = np.asarray(run["traces"]["bit_speed"])[keep]
+    assert (b.max() - b.min()) / (2 * b.mean()) == pytest.approx(ref["severity"], rel=1e-12)
+
+
+def test_a_point_without_cutting_is_refused_with_the_schemas_message():
+    with pytest.raises(JobFailed, match=r"operating.wob = 5000.0 N: must exceed the friction-only load"):
+        point_params(DrillStringParams(), 20.0, 5e3)
+
+
+def _new_processes(before: set[int]):
+    import psutil
+
+    return [c for c in psutil.Process().children(recursive=True) if c.pid not in before]
+
+
+def _pids() -> set[int]:
+    import psutil
+
+    return {c.pid for c in psutil.Process().children(recursive=True)}
+
+
+def test_cancelling_a_point_run_kills_its_process():
+    import psutil
+
+    from drillstring_stability.explore.child import start_fork_server
+
+    start_fork_server()
+    before = _pids()
+    runner = JobRunner()
+    runner.start("point", run_at, DrillStringParams(), 20.0, 44e3, "rest", 3000.0)   # ~5 s of work
+    end = time.monotonic() + 300
+    while runner.snapshot()["fraction"] == 0.0 and time.monotonic() < end:
+        time.sleep(0.02)
+    assert 0 < runner.snapshot()["fraction"] < 1
+    started = _new_processes(before)
+    assert started                                   # the run's process, forked by the fork server
+    runner.cancel()
+    assert wait_for(runner)["state"] == "cancelled"
+    assert not psutil.wait_procs(started, timeout=30)[1]
+
+
+# --------------------------------------------------------------------------------------
+# the rig's controllers
+# --------------------------------------------------------------------------------------
+def test_the_rig_comparison_is_run_rigs_summary(tmp_path):
+    from drillstring_stability.explore.rig_compare import RUN_RIG, compare_controllers
+
+    params = DrillStringParams(**{"mud.k_f": 3.0})
+    result = compare_controllers(Progress(), params, 30.0, 40e3, t_end=5.0, controllers=("soft_speed",))
+    r = result["controllers"]["soft_speed"]
+    subprocess.run([sys.executable, str(RUN_RIG), "--controller", "soft_speed", "--omega", "30", "--wob", "40e3",
+                    "--t-end", "5", "--params", str(_toml(params, tmp_path)), "--out", str(tmp_path / "ref")],
+                   check=True, capture_output=True, env=ENV, timeout=600)
+    import json
+    ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
+    assert r["summary"]["severity"] == pytest.approx(ref["severity"], rel=1e-12)
+    assert r["summary"]["request"] == {"omega": 30.0, "wob": 40e3}
+    b = np.asarray(r["traces"]["bit_speed"])
+    assert (b.max() - b.min()) / (2 * b.mean()) == pytest.approx(ref["severity"], rel=1e-9)
+
+
+def _toml(params, folder):
+    path = folder / "case.toml"
+    params.to_toml(path)
+    return path
+
+
+def test_cancelling_the_rig_comparison_kills_its_runs():
+    import psutil
+
+    from drillstring_stability.explore.rig_compare import compare_controllers
+
+    before = _pids()
+    runner = JobRunner()
+    runner.start("rig", compare_controllers, DrillStringParams(), 20.0, 44e3, 60.0)
+    end = time.monotonic() + 300
+    while not any("run_rig.py" in " ".join(p.cmdline()) for p in _new_processes(before)) \
+            and time.monotonic() < end:
+        time.sleep(0.02)
+    started = _new_processes(before)
+    assert any("run_rig.py" in " ".join(p.cmdline()) for p in started)
+    runner.cancel()
+    assert wait_for(runner)["state"] == "cancelled"
+    assert not psutil.wait_procs(started, timeout=30)[1]
+
+
+# --------------------------------------------------------------------------------------
+# exports
+# --------------------------------------------------------------------------------------
+def test_the_exports_are_the_commands_files(tmp_path):
+    params = DrillStringParams(**{"mud.k_f": 3.0})
+    chart = compute_chart(params, *SMALL.grids())
+    grid_csv, boundary_csv = exports.chart_csv(chart)
+    chart.to_csv(tmp_path)
+    assert grid_csv == (tmp_path / "chart.csv").read_bytes()
+    assert boundary_csv == (tmp_path / "boundary.csv").read_bytes()
+    rows = list(csv.DictReader(io.StringIO(boundary_csv.decode())))
+    up = [float(r["wob"]) for r in rows if r["kind"] == "upper"]
+    assert up == [float(x) for x in chart.upper_boundary if np.isfinite(x)]
+    assert exports.chart_png(chart).startswith(b"\x89PNG")
+    (tmp_path / "case.toml").write_text(exports.case_toml(params))
+    assert DrillStringParams.from_toml(tmp_path / "case.toml") == params
+
+
+def test_the_report_export_is_report_study_default_for_the_parameters(tmp_path):
+    params = DrillStringParams(**{"mud.k_f": 3.0})
+    data = exports.report_zip(params.to_dict())
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        names = set(zf.namelist())
+        md = zf.read("report/report.md").decode()
+        case = zf.read("report/params/case.toml").decode()
+        boundary = zf.read("report/boundary.csv")
+    assert {"report/report.html", "report/default.png", "report/chart.csv"} <= names
+    assert "Stability chart at the given parameters" in md and "mud.k_f" in md
+    (tmp_path / "case.toml").write_text(case)
+    assert DrillStringParams.from_toml(tmp_path / "case.toml") == params
+    r = subprocess.run([sys.executable, "-m", "drillstring_stability", "report", "--study", "default",
+                        "--params", str(tmp_path / "case.toml"), "--out", str(tmp_path / "cli")],
+                       capture_output=True, text=True, env=ENV, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "cli" / "boundary.csv").read_bytes() == boundary
+
+
+# --------------------------------------------------------------------------------------
+# the command line
+# --------------------------------------------------------------------------------------
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "drillstring_stability", *args], capture_output=True,
+                          text=True, env=ENV, timeout=120)
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--port", "0"), "argument --port: '0': allowed is an integer in [1, 65535]"),
+    (("--port", "http"), "argument --port: 'http' is not a port number (an integer in [1, 65535])"),
+    (("--grid", "300"), "--grid: grid = 300 points per axis: allowed is an integer in [2, 200]"),
+    (("--set", "mud.k_f=60"), "--set: 1 invalid drill-string parameter(s)"),
+    (("--params", "nowhere.toml"), "--params nowhere.toml: no such file"),
+])
+def test_bad_explore_options_are_refused_in_one_line(args, message):
+    r = run_cli("explore", *args)
+    assert r.returncode == 2
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_busy_port_is_refused(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = run_cli("explore", "--port", str(port))
+    assert r.returncode == 2
+    assert f"--port {port}: cannot listen on 127.0.0.1:{port}" in r.stderr and "allowed is a free port" in r.stderr
