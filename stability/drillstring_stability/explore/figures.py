@@ -83,10 +83,10 @@ def chart_figure(chart: StabilityChart, previous: StabilityChart | None = None,
     title = (f"{counts['stable']} stable of {counts['points']} points; "
              f"{len(chart.omega)} x {len(chart.wob)} grid, computed in {chart.elapsed:.2f} s")
     return {"data": data, "layout": {
-        "title": {"text": title, "font": {"size": 13}},
+        "title": {"text": title, "font": {"size": 13}, "x": 0.02, "xanchor": "left"},
         "xaxis": {"title": {"text": "nominal rotary speed Omega (rad/s)"}, "range": _span(chart.omega)},
         "yaxis": {"title": {"text": "nominal weight on bit W0 (kN)"}, "range": _span(chart.wob / 1e3)},
-        "legend": {"orientation": "h", "y": -0.18}, "margin": {"l": 60, "r": 20, "t": 40, "b": 40},
+        "legend": {"orientation": "h", "y": -0.18}, "margin": {"l": 60, "r": 20, "t": 50, "b": 40},
         "uirevision": "chart", "clickmode": "event"}}
 
 
@@ -101,9 +101,9 @@ def _subplots(rows: list[tuple[str, list[dict]]], title: str) -> dict:
     n = len(rows)
     gap = 0.06
     height = (1.0 - gap * (n - 1)) / n
-    data, layout = [], {"title": {"text": title, "font": {"size": 13}}, "showlegend": True,
-                        "legend": {"orientation": "h", "y": -0.08},
-                        "margin": {"l": 60, "r": 20, "t": 40, "b": 40}}
+    data, layout = [], {"title": {"text": title, "font": {"size": 13}, "x": 0.02, "xanchor": "left"},
+                        "showlegend": True, "legend": {"orientation": "h", "y": -0.14},
+                        "margin": {"l": 60, "r": 20, "t": 50, "b": 50}}
     for k, (label, traces) in enumerate(rows):
         axis = "" if k == 0 else str(k + 1)
         top = 1.0 - k * (height + gap)
