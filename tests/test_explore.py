@@ -193,27 +193,24 @@ def test_cancelling_a_point_run_kills_its_process():
 # --------------------------------------------------------------------------------------
 # the rig's controllers
 # --------------------------------------------------------------------------------------
-def test_the_rig_comparison_is_run_rigs_summary(tmp_path):
-    from drillstring_stability.explore.rig_compare import RUN_RIG, compare_controllers
+def test_the_rig_comparison_is_run_rigs_run_at_the_point():
+    from drillstring_stability.explore.rig_compare import compare_controllers, rig_command
 
     params = DrillStringParams(**{"mud.k_f": 3.0})
-    result = compare_controllers(Progress(), params, 30.0, 40e3, t_end=5.0, controllers=("soft_speed",))
+    progress = Progress()
+    result = compare_controllers(progress, params, 30.0, 40e3, t_end=5.0, controllers=("soft_speed",))
     r = result["controllers"]["soft_speed"]
-    subprocess.run([sys.executable, str(RUN_RIG), "--controller", "soft_speed", "--omega", "30", "--wob", "40e3",
-                    "--t-end", "5", "--params", str(_toml(params, tmp_path)), "--out", str(tmp_path / "ref")],
-                   check=True, capture_output=True, env=ENV, timeout=600)
-    import json
-    ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
-    assert r["summary"]["severity"] == pytest.approx(ref["severity"], rel=1e-12)
+    # run_rig.py's summary.json of the run at the point: its severity is the traces' over its window
     assert r["summary"]["request"] == {"omega": 30.0, "wob": 40e3}
-    b = np.asarray(r["traces"]["bit_speed"])
-    assert (b.max() - b.min()) / (2 * b.mean()) == pytest.approx(ref["severity"], rel=1e-9)
-
-
-def _toml(params, folder):
-    path = folder / "case.toml"
-    params.to_toml(path)
-    return path
+    assert (r["summary"]["controller"], r["summary"]["scenario"], r["summary"]["t_end"]) == ("soft_speed", "drill", 5.0)
+    t, b = np.asarray(r["time"]), np.asarray(r["traces"]["bit_speed"])
+    b = b[t >= t[-1] - 20.0 - 1e-9]
+    assert (b.max() - b.min()) / (2 * b.mean()) == pytest.approx(r["summary"]["severity"], rel=1e-12)
+    assert t[-1] == pytest.approx(5.0) and progress.fraction == 1.0
+    cmd = rig_command("pi", 30.0, 40e3, 60.0, "case.toml", "out")
+    assert cmd[1].endswith("examples/rig/run_rig.py") and cmd[2:] == [
+        "--controller", "pi", "--scenario", "drill", "--omega", "30.0", "--wob", "40000.0", "--t-end", "60.0",
+        "--params", "case.toml", "--out", "out"]
 
 
 def test_cancelling_the_rig_comparison_kills_its_runs():
@@ -275,9 +272,12 @@ def test_the_report_export_is_report_study_default_for_the_parameters(tmp_path):
 # --------------------------------------------------------------------------------------
 # the command line
 # --------------------------------------------------------------------------------------
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "drillstring_stability", *args], capture_output=True,
-                          text=True, env=ENV, timeout=120)
+def run_cli(capsys, *args) -> tuple[int, str]:
+    from drillstring_stability.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main(list(args))
+    return done.value.code, capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args, message", [
@@ -287,20 +287,46 @@ def run_cli(*args):
     (("--set", "mud.k_f=60"), "--set: 1 invalid drill-string parameter(s)"),
     (("--params", "nowhere.toml"), "--params nowhere.toml: no such file"),
 ])
-def test_bad_explore_options_are_refused_in_one_line(args, message):
-    r = run_cli("explore", *args)
-    assert r.returncode == 2
-    assert message in r.stderr
-    assert "Traceback" not in r.stderr
+def test_bad_explore_options_are_refused_in_one_line(capsys, args, message):
+    code, err = run_cli(capsys, "explore", *args)
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err
 
 
-def test_a_busy_port_is_refused(tmp_path):
+def test_a_busy_port_is_refused(capsys):
     import socket
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
-        r = run_cli("explore", "--port", str(port))
-    assert r.returncode == 2
-    assert f"--port {port}: cannot listen on 127.0.0.1:{port}" in r.stderr and "allowed is a free port" in r.stderr
+        code, err = run_cli(capsys, "explore", "--port", str(port))
+    assert code == 2
+    assert f"--port {port}: cannot listen on 127.0.0.1:{port}" in err and "allowed is a free port" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_case_file_is_loaded_or_refused_with_the_schemas_messages():
+    from drillstring import ParameterError
+    from drillstring_stability.explore.callbacks import load_case
+
+    params = DrillStringParams(**{"mud.k_f": 2.5, "geometry.pipe_length": 1500.0})
+    assert load_case("my.toml", params.to_toml()) == params
+    with pytest.raises(ParameterError) as bad:
+        load_case("my.toml", "[mud]\nk_f = 60.0\n")
+    assert bad.value.problems == [FIELDS["mud.k_f"].check(60.0)]
+    with pytest.raises(ParameterError) as broken:
+        load_case("my.toml", "[mud\n")
+    assert broken.value.problems[0].startswith("my.toml: not valid TOML")
+    from pathlib import Path
+    well = (Path(__file__).resolve().parents[1] / "examples" / "cases" / "well_a.toml").read_text()
+    with pytest.raises(ParameterError, match="does not take a well case"):
+        load_case("well_a.toml", well)
+
+
+def test_the_png_export_draws_the_previous_chart_too():
+    ex = Explorer()
+    ex.chart(DrillStringParams(), SMALL)
+    ex.chart(DrillStringParams(**{"mud.k_f": 3.0}), SMALL)
+    assert exports.chart_png(ex.current, ex.previous).startswith(b"\x89PNG")

@@ -124,6 +124,7 @@ def compare_controllers(progress: Progress, params: DrillStringParams, omega: fl
                     r.kill()
             for r in live:
                 results[r.controller] = r.finish()
+            progress.report(len(results) / len(controllers), f"rig: {', '.join(results)} done")
         return {"omega": float(omega), "wob": float(wob), "t_end": float(t_end), "controllers": results}
     finally:
         shutil.rmtree(work, ignore_errors=True)
