@@ -20,7 +20,7 @@ from drillstring.params import FIELDS, SCHEMA
 from drillstring_stability import compute_chart
 from drillstring_stability.explore import exports, figures
 from drillstring_stability.explore.form import SLIDERS, form_groups, parse_value, read_form
-from drillstring_stability.explore.jobs import Cancelled, JobFailed, JobRunner, Progress
+from drillstring_stability.explore.jobs import JobFailed, JobRunner, Progress
 from drillstring_stability.explore.point_run import point_params, run_at
 from drillstring_stability.explore.session import ChartRequest, Explorer
 from drillstring_stability.severity import RunSettings, run_point
@@ -61,6 +61,15 @@ def test_a_bad_entry_is_refused_with_the_schemas_own_message(path, text, value):
     assert parsed is None
     assert problem == FIELDS[path].check(value)
     assert path in problem and "\n" not in problem
+
+
+def test_a_slider_follows_its_entry_within_its_span():
+    from drillstring_stability.explore.form import slider_position
+
+    assert slider_position("mud.k_f", "3.5") == 3.5
+    assert slider_position("mud.k_f", "20") is None          # allowed (<= 50), beyond the slider's 10
+    assert slider_position("mud.k_f", "-1") is None          # not allowed
+    assert slider_position("bit.wear_flat_length", "0.002") == 0.002
 
 
 def test_good_entries_become_parameters_and_relations_are_checked():
@@ -309,7 +318,7 @@ def test_a_busy_port_is_refused(capsys):
 
 def test_a_case_file_is_loaded_or_refused_with_the_schemas_messages():
     from drillstring import ParameterError
-    from drillstring_stability.explore.callbacks import load_case
+    from drillstring_stability.explore.form import load_case
 
     params = DrillStringParams(**{"mud.k_f": 2.5, "geometry.pipe_length": 1500.0})
     assert load_case("my.toml", params.to_toml()) == params

@@ -3,7 +3,8 @@ headless Chromium (Debian's chromium and chromedriver; `make test` installs them
 missing, build/ensure_chromium.sh).  k_f changed in the form -> the boundary drawn is the
 one `chart` computes for the same parameters, the one before it drawn faded; a value out
 of the schema's range refused with the schema's message; a click on the chart -> the
-severity shown is the severity module's at that point; a screenshot saved."""
+severity shown is the severity module's at that point; a screenshot saved; the case saved
+as TOML (a download) and another one loaded (an upload), the form and chart following it."""
 from __future__ import annotations
 
 import csv
@@ -62,7 +63,12 @@ def app_url():
 
 
 @pytest.fixture(scope="module")
-def browser():
+def downloads(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("downloads")
+
+
+@pytest.fixture(scope="module")
+def browser(downloads):
     if not (CHROMIUM and CHROMEDRIVER):
         pytest.skip("no chromium/chromedriver: `make test` installs Debian's (build/ensure_chromium.sh)")
     from selenium import webdriver
@@ -74,6 +80,8 @@ def browser():
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
                 "--window-size=1800,1250"):
         options.add_argument(arg)
+    options.add_experimental_option("prefs", {"download.default_directory": str(downloads),
+                                              "download.prompt_for_download": False})
     driver = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
     yield driver
     driver.quit()
@@ -126,7 +134,7 @@ def _finite(x, y) -> np.ndarray:
     return np.column_stack([x[m], y[m]])
 
 
-def test_the_explorer_in_a_browser(app_url, browser, tmp_path):
+def test_the_explorer_in_a_browser(app_url, browser, downloads, tmp_path):
     browser.get(app_url)
     _wait(browser, lambda d: "W0 boundary" in _traces(d), "the first chart")
     defaults = compute_chart(DrillStringParams(), *GRID)
@@ -183,3 +191,18 @@ def test_the_explorer_in_a_browser(app_url, browser, tmp_path):
     assert shot.read_bytes().startswith(b"\x89PNG")
     if os.environ.get("EXPLORE_SCREENSHOT"):           # docs/images/explore.png for the README
         shutil.copy(shot, os.environ["EXPLORE_SCREENSHOT"])
+
+    # the case saved as TOML, another one loaded: the form and the chart follow it
+    browser.find_element(By.ID, "save-case").click()
+    saved = _wait(browser, lambda d: [p for p in downloads.glob("case*.toml")], "the saved case")[0]
+    _wait(browser, lambda d: saved.stat().st_size > 0 and DrillStringParams.from_toml(saved), "the download")
+    assert DrillStringParams.from_toml(saved) == DrillStringParams(**{"mud.k_f": 3.0})
+    case = tmp_path / "thin_mud.toml"
+    thin = DrillStringParams(**{"mud.k_f": 1.5, "mud.tau_y": 7.0})
+    thin.to_toml(case)
+    browser.find_element(By.CSS_SELECTOR, "#upload-case input[type=file]").send_keys(str(case))
+    _wait(browser, lambda d: _field(d, "field", "mud.k_f").get_attribute("value") == "1.5", "the loaded case")
+    assert _field(browser, "field", "mud.tau_y").get_attribute("value") == "7"
+    expected = compute_chart(thin, *GRID).upper_boundary
+    _wait(browser, lambda d: np.allclose(_traces(d)["W0 boundary"][1] * 1e3, expected, rtol=1e-13,
+                                         equal_nan=True), "the loaded case's chart")

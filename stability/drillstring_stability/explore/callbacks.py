@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import base64
 import math
-import tempfile
-from pathlib import Path
 
 from dash import ALL, MATCH, Input, Output, State, ctx, dcc, html, no_update
 
@@ -15,31 +13,13 @@ from drillstring import DrillStringParams, ParameterError
 
 from . import exports
 from .figures import chart_figure, point_figure, rig_figure
-from .form import SLIDERS, parse_value, read_form, text_of
+from .form import load_case, read_form, slider_position, text_of
 from .jobs import JobRunner
 from .point_run import run_at
 from .rig_compare import compare_controllers
 from .session import ChartRequest, Explorer
 
-__all__ = ["register", "load_case"]
-
-
-def load_case(name: str, text: str) -> DrillStringParams:
-    """A case file's parameters (the upload's ``name`` in messages); ParameterError else."""
-    from drillstring.model import WellCaseNotSupported, refuse_well_case
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "case.toml"
-        path.write_text(text)
-        try:
-            params = DrillStringParams.from_toml(path)
-        except ParameterError as exc:
-            raise ParameterError([p.replace(str(path), name) for p in exc.problems]) from None
-    try:
-        refuse_well_case(params)
-    except WellCaseNotSupported as exc:
-        raise ParameterError([str(exc)]) from None
-    return params
+__all__ = ["register"]
 
 
 def register(app, explorer: Explorer, runner: JobRunner) -> None:
@@ -59,14 +39,10 @@ def _form_callbacks(app) -> None:
                   Input({"type": "slider", "path": MATCH}, "value"),
                   prevent_initial_call=True)
     def sync_slider(text, slider):
-        path = ctx.triggered_id["path"]
         if ctx.triggered_id["type"] == "slider":
             return text_of(float(slider)), no_update
-        value, problem = parse_value(path, text)
-        lo, hi = SLIDERS[path]
-        if problem or not lo <= value <= hi:
-            return no_update, no_update
-        return no_update, float(value)
+        position = slider_position(ctx.triggered_id["path"], text)
+        return no_update, no_update if position is None else position
 
     @app.callback(Output({"type": "error", "path": ALL}, "children"),
                   Output({"type": "field", "path": ALL}, "className"),

@@ -4,6 +4,7 @@ and the report of ``report --study default`` for the current parameters (a zip).
 from __future__ import annotations
 
 import io
+import sys
 import tempfile
 import threading
 import zipfile
@@ -25,7 +26,7 @@ def case_toml(params: DrillStringParams) -> str:
 def chart_png(chart: StabilityChart, previous: StabilityChart | None = None) -> bytes:
     """The chart as ``chart`` plots it (with the previous chart's boundaries when given)."""
     import matplotlib
-    if "matplotlib.pyplot" not in __import__("sys").modules:
+    if "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")     # the server's threads draw off screen
     from ..plotting import plot_chart, plot_charts, save_figure
 

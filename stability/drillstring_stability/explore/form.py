@@ -9,13 +9,16 @@ layout renders these rows.
 from __future__ import annotations
 
 import math
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 from drillstring import DrillStringParams, ParameterError
 from drillstring.params import FIELDS, SCHEMA, Field
 
-__all__ = ["SLIDERS", "FormRow", "form_groups", "parse_value", "text_of", "read_form", "FormResult"]
+__all__ = ["SLIDERS", "FormRow", "form_groups", "parse_value", "text_of", "read_form", "FormResult",
+           "slider_position", "load_case"]
 
 #: the parameters people move most, with a slider over this span (the typed value may go
 #: anywhere the schema allows): (low, high) in the field's unit
@@ -89,6 +92,14 @@ def parse_value(path: str, raw: Any) -> tuple[Any, str | None]:
     return (None, problem) if problem else (value, None)
 
 
+def slider_position(path: str, raw: Any) -> float | None:
+    """Where the slider of ``path`` goes for the entry ``raw``: None when the entry is not
+    allowed or lies outside the slider's span (the slider stays)."""
+    value, problem = parse_value(path, raw)
+    lo, hi = SLIDERS[path]
+    return None if problem or not lo <= value <= hi else float(value)
+
+
 @dataclass
 class FormResult:
     """What the form says: ``params`` when every entry and relation is allowed, else None;
@@ -116,3 +127,21 @@ def read_form(entries: Mapping[str, Any], base: DrillStringParams | None = None)
     except ParameterError as exc:   # relations between fields (diameters, the friction-only load)
         named = {p.split(" ", 1)[0]: p for p in exc.problems if p.split(" ", 1)[0] in FIELDS}
         return FormResult(None, named, list(exc.problems))
+
+
+def load_case(name: str, text: str) -> DrillStringParams:
+    """A case file's parameters (the upload's ``name`` in messages); ParameterError else."""
+    from drillstring.model import WellCaseNotSupported, refuse_well_case
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "case.toml"
+        path.write_text(text)
+        try:
+            params = DrillStringParams.from_toml(path)
+        except ParameterError as exc:
+            raise ParameterError([p.replace(str(path), name) for p in exc.problems]) from None
+    try:
+        refuse_well_case(params)
+    except WellCaseNotSupported as exc:
+        raise ParameterError([str(exc)]) from None
+    return params
