@@ -10,6 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {"drillstring": ROOT / "fmu_src" / "drillstring",
             "drillstring_stability": ROOT / "stability" / "drillstring_stability",
+            "drillstring_stability.explore": ROOT / "stability" / "drillstring_stability" / "explore",
             "fmi_plumbing": ROOT / "fmu_src" / "fmi_plumbing",
             "drillrig": ROOT / "fmu_src" / "drillrig",
             "rig_control": ROOT / "fmu_src" / "rig_control",
@@ -26,7 +27,7 @@ def _graph(package: str, folder: Path) -> dict[str, set[str]]:
                 if node.level == 1 and node.module:                      # from .x import y
                     target = node.module.split(".")[0]
                 elif node.level == 0 and node.module and node.module.startswith(package + "."):
-                    target = node.module.split(".")[1]                   # from package.x import y
+                    target = node.module[len(package) + 1:].split(".")[0]  # from package.x import y
                 elif node.level == 1 and node.module is None:            # from . import x, y
                     graph[m] |= {a.name for a in node.names if a.name in modules}
                     continue
@@ -125,3 +126,13 @@ def test_drillstring_fmu_bundles_the_import_closure_of_the_margin():
     closure = import_closure("drillstring_stability", PACKAGES["drillstring_stability"], "margin")
     assert closure == set(build_fmu.STABILITY_MODULES)
     assert closure == {"__init__.py", "analysis.py", "margin.py", "semidiscretization.py"}
+
+def test_nothing_outside_the_explorer_imports_it():
+    # the web app is a leaf: the CLI reaches it only inside its ``explore`` command
+    pkg = PACKAGES["drillstring_stability"]
+    for path in pkg.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        top_level = [n for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))]
+        for node in top_level:
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else [a.name for a in node.names]
+            assert not any("explore" in n for n in names), (path.name, names)
