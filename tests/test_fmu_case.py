@@ -44,6 +44,7 @@ for name in ("bit_speed", "surface_torque", "measured_hook_load", "off_bottom", 
 
 
 def _run(fmu, tmp_path, start=None) -> dict:
+    Path(tmp_path).mkdir(parents=True, exist_ok=True)
     return run_in_subprocess(_RUN.format(fmu=str(fmu), start=start or {}), tmp_path)
 
 
