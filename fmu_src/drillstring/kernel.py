@@ -216,6 +216,89 @@ def _row_dot(a, i, b, nq):
     return (s0 + s1) + (s2 + s3)
 
 
+@njit(_nrt=False)
+def _wall_contact(z, n, nx, nt, ur_d, top_w, m):
+    """Wall contact of a well case at the mud nodes (issue 13 point 3, drillstring.well_model):
+    node speeds (axial in ``node_work``, angular in row C_SPEED), the tension and the normal
+    force, the regularised Coulomb friction on the sliding velocity (laws.wall_friction) into
+    rows C_FORCE, C_TORQUE; returns the total axial friction (on the rigid body, Eq. 48).
+    Outside :func:`rhs`, called for a well case only: the paper's path stays as it was."""
+    sc = m.scalars
+    nq = m.w_nodes.shape[0]
+    cn = m.contact
+    va = m.node_work
+    for q in range(nq):
+        va[q] = ur_d
+        cn[C_SPEED, q] = top_w
+    for j in range(nx):
+        zj = z[n + 1 + j]
+        for q in range(nq):
+            va[q] += m.eta[j, q] * zj
+    for j in range(nt):
+        zj = z[n + 1 + nx + j]
+        for q in range(nq):
+            cn[C_SPEED, q] += m.psi[j, q] * zj
+    total = 0.0
+    for q in range(nq):
+        if cn[C_G, q] == 0.0 and cn[C_K1, q] == 0.0 and cn[C_K2, q] == 0.0:
+            cn[C_FORCE, q] = 0.0       # a straight vertical stretch: no wall contact
+            cn[C_TORQUE, q] = 0.0
+            continue
+        tension = cn[C_TENSION, q]
+        if sc[S_CONTACT_TENSION] > 0.0:
+            strain = 0.0
+            for j in range(nx):
+                strain += m.eta_slope[j, q] * z[1 + j]
+            tension += cn[C_EA, q] * strain
+        along = tension * cn[C_K1, q] + cn[C_G, q]
+        across = tension * cn[C_K2, q]
+        normal = math.sqrt(along * along + across * across)
+        rc = cn[C_RADIUS, q]
+        f_ax, f_tan = wall_friction(va[q], rc * cn[C_SPEED, q], normal, cn[C_MU_S, q], cn[C_MU_K, q],
+                                    sc[S_CONTACT_VREG], sc[S_CONTACT_VSTR])
+        cn[C_FORCE, q] = f_ax
+        cn[C_TORQUE, q] = rc * f_tan
+        total += m.w_nodes[q] * f_ax
+    return total
+
+
+@njit(_nrt=False)
+def _axial_node_forces(fr, nx, m):
+    """The axial modal forces of the mud (if on) and the wall contact of a well case, on the
+    node speeds :func:`_wall_contact` left in ``node_work`` (Eq. 49 with the contact)."""
+    sc = m.scalars
+    nq = m.w_nodes.shape[0]
+    dqv = m.node_work
+    cn = m.contact
+    for q in range(nq):
+        force = cn[C_AXIAL_REF, q] - cn[C_FORCE, q]
+        if sc[S_MUD_AXIAL] > 0.0:
+            force += m.axial_mud_ref[q] - m.perimeter[q] * hb_stress(
+                dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF], m.rate_reg[q])
+        dqv[q] = m.w_nodes[q] * force
+    for i in range(nx):
+        fr[i] += _row_dot(m.eta, i, dqv, nq)
+
+
+@njit(_nrt=False)
+def _torsional_node_moments(fs, nt, m):
+    """The torsional modal forces of the mud (if on) and the wall contact (Eq. 50 with the
+    contact), on the angular node speeds of :func:`_wall_contact`."""
+    sc = m.scalars
+    nq = m.w_nodes.shape[0]
+    dqv = m.node_work
+    cn = m.contact
+    for q in range(nq):
+        moment = cn[C_TORQUE_REF, q] - cn[C_TORQUE, q]
+        if sc[S_MUD_TORSIONAL] > 0.0:
+            rd = m.radius[q]
+            moment += m.torsional_mud_ref[q] - rd * m.perimeter[q] * hb_stress(
+                rd * cn[C_SPEED, q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF], m.rate_reg[q])
+        dqv[q] = m.w_nodes[q] * moment
+    for i in range(nt):
+        fs[i] += _row_dot(m.psi, i, dqv, nq)
+
+
 @njit(_nrt=False)   # no allocation inside: no reference counting of the ~30 arrays it reads
 def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code.
@@ -284,40 +367,7 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     wall = sc[S_CONTACT] > 0.0
     contact_axial = 0.0
     if wall:
-        nq = m.w_nodes.shape[0]
-        cn = m.contact
-        va = m.node_work
-        for q in range(nq):
-            va[q] = ur_d
-            cn[C_SPEED, q] = top_w
-        for j in range(nx):
-            zj = z[n + 1 + j]
-            for q in range(nq):
-                va[q] += m.eta[j, q] * zj
-        for j in range(nt):
-            zj = z[n + 1 + nx + j]
-            for q in range(nq):
-                cn[C_SPEED, q] += m.psi[j, q] * zj
-        for q in range(nq):
-            if cn[C_G, q] == 0.0 and cn[C_K1, q] == 0.0 and cn[C_K2, q] == 0.0:
-                cn[C_FORCE, q] = 0.0       # a straight vertical stretch: no wall contact
-                cn[C_TORQUE, q] = 0.0
-                continue
-            tension = cn[C_TENSION, q]
-            if sc[S_CONTACT_TENSION] > 0.0:
-                strain = 0.0
-                for j in range(nx):
-                    strain += m.eta_slope[j, q] * z[1 + j]
-                tension += cn[C_EA, q] * strain
-            along = tension * cn[C_K1, q] + cn[C_G, q]
-            across = tension * cn[C_K2, q]
-            normal = math.sqrt(along * along + across * across)
-            rc = cn[C_RADIUS, q]
-            f_ax, f_tan = wall_friction(va[q], rc * cn[C_SPEED, q], normal, cn[C_MU_S, q], cn[C_MU_K, q],
-                                        sc[S_CONTACT_VREG], sc[S_CONTACT_VSTR])
-            cn[C_FORCE, q] = f_ax
-            cn[C_TORQUE, q] = rc * f_tan
-            contact_axial += m.w_nodes[q] * f_ax
+        contact_axial = _wall_contact(z, n, nx, nt, ur_d, top_w, m)
     mud_rigid = sc[S_MUD_FORCE]
     if sc[S_MUD_RIGID] > 0.0:
         mud_rigid = 0.0
@@ -341,18 +391,7 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
             acc -= (m.K1[i, j] + ur_d * ur_d * m.K2[i, j] + xdd * m.C2[i, j]) * z[1 + j]
         fr[i] = acc
     if wall:
-        # mud (if on) and contact at the nodes, with the node speeds of the contact block
-        nq = m.w_nodes.shape[0]
-        dqv = m.node_work
-        cn = m.contact
-        for q in range(nq):
-            force = cn[C_AXIAL_REF, q] - cn[C_FORCE, q]
-            if sc[S_MUD_AXIAL] > 0.0:
-                force += m.axial_mud_ref[q] - m.perimeter[q] * hb_stress(
-                    dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF], m.rate_reg[q])
-            dqv[q] = m.w_nodes[q] * force
-        for i in range(nx):
-            fr[i] += _row_dot(m.eta, i, dqv, nq)
+        _axial_node_forces(fr, nx, m)        # mud (if on) and contact, the contact's node speeds
     elif sc[S_MUD_AXIAL] > 0.0:
         # node forces first, then the projections (a register sum per mode, not a chain
         # of stores through the modal force array)
@@ -390,18 +429,7 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
         # J_td theta'' = T_motor - T_surface; the steady motor torque is the steady surface torque
         fs[nt - 1] += u[U_TOP_DRIVE_TORQUE] - sc[S_SURFACE_TORQUE0]
     if wall:
-        nq = m.w_nodes.shape[0]
-        dqv = m.node_work
-        cn = m.contact
-        for q in range(nq):
-            moment = cn[C_TORQUE_REF, q] - cn[C_TORQUE, q]
-            if sc[S_MUD_TORSIONAL] > 0.0:
-                rd = m.radius[q]
-                moment += m.torsional_mud_ref[q] - rd * m.perimeter[q] * hb_stress(
-                    rd * cn[C_SPEED, q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF], m.rate_reg[q])
-            dqv[q] = m.w_nodes[q] * moment
-        for i in range(nt):
-            fs[i] += _row_dot(m.psi, i, dqv, nq)
+        _torsional_node_moments(fs, nt, m)   # mud (if on) and contact
     elif sc[S_MUD_TORSIONAL] > 0.0:
         nq = m.w_nodes.shape[0]
         dqv = m.node_work
