@@ -229,3 +229,32 @@ def test_an_unstable_internal_step_is_reported_as_a_blow_up():
         for _ in range(50):
             sim.step(0.1)
     assert math.isfinite(sim.time)
+
+
+def test_timed_inputs_run_in_one_compiled_loop_as_step_by_step():
+    """simulate() with inputs as functions of time (Simulator.run_schedule) takes the very
+    steps and arithmetic of Simulator.step called interval by interval (bitwise)."""
+    import math
+    import numpy as np
+    from drillstring import DrillStringParams, simulate
+    from drillstring.simulator import Simulator
+    p = DrillStringParams()
+    speed = lambda t: 20.0 + 3.0 * math.sin(2.0 * t)  # noqa: E731
+    r = simulate(p, 3.0, output_interval=0.01, omega_top=speed)
+    sim = Simulator(p)
+    bit = [sim.outputs()["bit_speed"]]
+    times = np.linspace(0.0, 3.0, 301)          # simulate's output grid (its interval starts)
+    for k in range(300):
+        sim.step(times[k + 1] - times[k], omega_top=speed(times[k]))
+        bit.append(sim.outputs()["bit_speed"])
+    np.testing.assert_array_equal(r.bit_speed, np.array(bit))
+    # a bad input anywhere in the schedule is refused before anything moves
+    sim = Simulator(p)
+    lengths = np.full(4, 0.01)
+    inputs = np.tile(sim._nominal, (4, 1))
+    inputs[2, 0] = math.nan
+    record = np.zeros((5, len(sim.info)))
+    import pytest
+    with pytest.raises(ValueError, match="interval 2"):
+        sim.run_schedule(lengths, inputs, record)
+    assert sim.time == 0.0
