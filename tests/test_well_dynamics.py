@@ -205,6 +205,33 @@ def test_rotation_reduces_drag_in_the_kernel():
     assert (accel[10.0] - accel[0.0]) * sim.basis.mass == pytest.approx(drag[0.0] - drag[10.0], rel=1e-6)
 
 
+def test_axial_motion_reduces_torque_in_the_kernel():
+    """The kernel's contact torque (its node torques, row C_TORQUE) of a string turning at
+    10 rad/s, without and with sliding down at 1 m/s: axial motion takes the torque away."""
+    L, inc = 1500.0, 45.0
+    p = case([[0, inc, 0], [2000, inc, 0]], [dict(PIPE, length=L)], open_friction_static=0.3,
+             open_friction_kinetic=0.3)
+    sim = Simulator(p)
+    lay = sim.layout
+    torque = {}
+    for v in (0.0, 1.0):
+        z = np.zeros_like(sim.z)
+        z[lay.drift_speed] = v - sim.steady.penetration_rate
+        u = sim._nominal.copy()
+        u[kernel.U_OMEGA_TOP] = 10.0
+        assert kernel.rhs(0.0, z, 0.0, u, sim.model, sim.times, sim.values, sim.meta, sim.hint, np.zeros_like(z),
+                          sim._info.copy(), sim._work[5].copy()) == 0
+        torque[v] = float(sim.model.contact[kernel.C_TORQUE] @ sim.model.w_nodes)
+    c = p.components[0]
+    normal = c.linear_mass * 9.81 * c.buoyancy_factor * math.sin(math.radians(inc))
+    r = c.contact_radius
+    expect = {v: wall_friction_law(v, r * 10.0, normal, 0.3, 0.3, p.contact.regularisation_speed,
+                                   p.contact.stribeck_speed)[1] * r * L for v in (0.0, 1.0)}
+    for v in (0.0, 1.0):
+        assert torque[v] == pytest.approx(expect[v], rel=1e-9)
+    assert torque[1.0] < 0.6 * torque[0.0]      # r w / |(v, r w)| = 0.64 / 1.19
+
+
 # --------------------------------------------------------------------------------------
 # off bottom: the wall's static friction drives stick-slip (the peer's observation)
 # --------------------------------------------------------------------------------------
