@@ -14,6 +14,11 @@ load of a shared machine cancels in the ratio.  Measured: ``simulate(DrillString
 kernel share), and the bit-speed difference of the two codes over the run.
 Without git (or with ``--baseline none``) the baseline is today's code with the
 settings of the baseline (16 mud nodes per section).
+
+Then the default integrator (``bs3_adaptive``, issue 14) beside the fixed 1 ms ``bs3`` of
+today's code, alternating in this process: ``simulate()`` of the default case for
+``--adaptive-t-end`` (60 s) from rest, and an FMU's path (``Simulator.advance_to``) at the
+communication steps 10 ms and 50 ms; wall and CPU time, best of ``--repeats``.
 """
 from __future__ import annotations
 
@@ -82,7 +87,12 @@ def main(argv=None) -> None:
     ap.add_argument("--t-end", type=float, default=50.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--baseline", default=BASELINE_COMMIT, help="git commit of the baseline, or 'none'")
+    ap.add_argument("--adaptive-t-end", type=float, default=60.0)
+    ap.add_argument("--adaptive-only", action="store_true", help="only bs3_adaptive against the fixed bs3")
     args = ap.parse_args(argv)
+    if args.adaptive_only:
+        adaptive_against_fixed(args.adaptive_t_end, args.repeats)
+        return
 
     import drillstring
     import drillstring.simulator
@@ -124,6 +134,42 @@ def main(argv=None) -> None:
     rn = max(step_rate(drillstring) for _ in range(args.repeats))
     print(f"Simulator.step(1 ms) calls: baseline {rb:6.1f} x real time ({1e3 / rb:.1f} us per call), "
           f"now {rn:6.1f} x real time ({1e3 / rn:.1f} us per call), ratio {rn / rb:5.2f}")
+    adaptive_against_fixed(args.adaptive_t_end, args.repeats)
+
+
+def fmu_path(params, t_end: float, dt: float):
+    """What an FMU's doSteps cost: ``Simulator.advance_to`` at the communication step dt."""
+    from drillstring.simulator import Simulator
+
+    sim = Simulator(params)
+    nom = sim.nominal_inputs
+    inputs = (nom["omega_top"], nom["hook_load"], nom["top_drive_torque"], nom["block_velocity"])
+    for k in range(int(round(t_end / dt))):
+        sim.advance_to((k + 1) * dt, dt, *inputs)
+    return sim
+
+
+def adaptive_against_fixed(t_end: float, repeats: int) -> None:
+    """bs3_adaptive (the default) beside the fixed 1 ms bs3, alternating (issue 14's numbers)."""
+    from drillstring import DrillStringParams
+    from drillstring.simulator import simulate
+
+    adaptive = DrillStringParams()
+    fixed = adaptive.replace(**{"simulation.integrator": "bs3"})
+    cases = [("simulate(), output every 10 ms", lambda p: simulate(p, t_end))] + [
+        (f"FMU path, communication step {dt * 1e3:g} ms", lambda p, dt=dt: fmu_path(p, t_end, dt)) for dt in (0.01, 0.05)]
+    print(f"\nbs3_adaptive (default) against the fixed 1 ms bs3, {t_end:g} s of the default case from rest:")
+    for label, run in cases:
+        run(adaptive)      # compiled (or loaded from the cache) before timing
+        run(fixed)
+        best = {"fixed": (float("inf"), float("inf")), "adaptive": (float("inf"), float("inf"))}
+        for _ in range(repeats):
+            for name, p in (("fixed", fixed), ("adaptive", adaptive)):
+                wall, cpu, _ = best_time(lambda: run(p), 1)
+                best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
+        (fw, fc), (aw, ac) = best["fixed"], best["adaptive"]
+        print(f"  {label}: fixed {t_end / fw:7.0f} x real time (CPU {t_end / fc:6.0f}x), adaptive "
+              f"{t_end / aw:7.0f} x (CPU {t_end / ac:6.0f}x), ratio {fw / aw:5.2f} (CPU {fc / ac:5.2f})")
 
 
 if __name__ == "__main__":

@@ -14,9 +14,14 @@ In one process:
 3. the task overhead of each backend at 10^4 points: 10^4 no-op items through the same
    chunking, against the work of 10^4 runs spread over the workers.
 
+4. with ``--integrators``: the map (``--n``, ``--t-end``) on the local processes with the
+   default ``bs3_adaptive`` and with the fixed 1 ms ``bs3``, alternating, the ratio, and
+   the 100 x 100 map's time estimated from it (issue 14: under 5 minutes on 2 workers).
+
 No timing is asserted; the exit status is 1 only if the maps differ.
 
-Usage: ``python benchmarks/bench_severity.py [--n 20] [--t-end 30] [--workers 2] [--no-dask]``
+Usage: ``python benchmarks/bench_severity.py [--n 20] [--t-end 30] [--workers 2] [--no-dask]
+[--integrators [--only-integrators]]``
 """
 from __future__ import annotations
 
@@ -26,6 +31,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
@@ -99,13 +105,42 @@ def overhead(backend, run_cost: float, n: int = 10_000) -> None:
           f"({work:.0f} s on {backend.workers} workers)")
 
 
+def integrators(n: int, t_end: float, workers: int, repeats: int = 2) -> None:
+    """The n x n map with bs3_adaptive (default) and the fixed 1 ms bs3, alternating on
+    ``workers`` local processes; the 100 x 100 estimate scales the time by (100 / n)^2."""
+    adaptive = DrillStringParams()
+    fixed = adaptive.replace(**{"simulation.integrator": "bs3"})
+    omega, wob = np.linspace(5.0, 60.0, n), np.linspace(10e3, 80e3, n)
+    settings = RunSettings(t_end=t_end)
+    best = {"bs3": math.inf, "bs3_adaptive": math.inf}
+    maps = {}
+    with executors.process_backend(workers) as pool:
+        executors.run_chunked(noop_chunk, list(range(workers)), pool, chunk_size=1)
+        for _ in range(repeats):
+            for name, p in (("bs3", fixed), ("bs3_adaptive", adaptive)):
+                maps[name], el = timed_map(f"{n} x {n} map, {name}", p, omega, wob, settings, pool)
+                best[name] = min(best[name], el)
+    scale = (100.0 / n) ** 2
+    diff = np.nanmax(np.abs(maps["bs3"].values["severity"] - maps["bs3_adaptive"].values["severity"]))
+    print(f"{n} x {n} map of {t_end:g} s runs on {workers} processes, best of {repeats}: fixed bs3 "
+          f"{best['bs3']:.1f} s, bs3_adaptive {best['bs3_adaptive']:.1f} s, ratio "
+          f"{best['bs3'] / best['bs3_adaptive']:.2f}; 100 x 100 estimated {best['bs3'] * scale / 60:.1f} min "
+          f"and {best['bs3_adaptive'] * scale / 60:.1f} min; max |severity difference| {diff:.4f}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20, help="points per axis (default 20)")
     ap.add_argument("--t-end", type=float, default=30.0, help="run length in s (default 30)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--integrators", action="store_true", help="bs3_adaptive against the fixed bs3 (issue 14)")
+    ap.add_argument("--only-integrators", action="store_true")
     args = ap.parse_args(argv)
+    if args.integrators or args.only_integrators:
+        integrators(args.n, args.t_end, args.workers)
+        if args.only_integrators:
+            return 0
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.2f}")
     run_cost = cost_model(args.t_end)

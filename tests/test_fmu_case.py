@@ -59,7 +59,9 @@ def test_case_fmu_defaults_are_the_case(case_fmu):
 
 def test_case_fmu_runs_the_well_as_the_simulator_does(case_fmu, tmp_path):
     fmu = _run(case_fmu, tmp_path)
-    ref = simulate(DrillStringParams.from_toml(WELL_A), 8.0, output_interval=0.05)
+    # the FMU's stepped Simulator runs the fixed bs3 ("auto"); simulate() too, explicitly
+    ref = simulate(DrillStringParams.from_toml(WELL_A).replace(**{"simulation.integrator": "bs3"}), 8.0,
+                   output_interval=0.05)
     assert np.all(fmu["off_bottom"] == 1.0)                         # 5 m off bottom: hole 2505 m, bit 2500 m
     np.testing.assert_allclose(fmu["bit_speed"], ref.bit_speed, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fmu["measured_hook_load"], ref.measured_hook_load, rtol=1e-12)

@@ -38,8 +38,9 @@ def test_bit_speed_trace_stays_within_tolerance_of_the_fine_reference(reference,
 
 def test_simulate_and_step_calls_give_the_same_trace():
     """simulate() with held inputs runs its intervals in one compiled loop: the same steps
-    and arithmetic as Simulator.step calls (what the FMU does)."""
-    params = DrillStringParams()
+    and arithmetic as Simulator.step calls (what the FMU does), with the fixed step (bs3_adaptive
+    samples the dense output instead: tests/test_adaptive.py)."""
+    params = DrillStringParams(**{"simulation.integrator": "bs3"})
     run = simulate(params, 3.0, output_interval=0.05)
     sim = Simulator(params)
     speeds = [sim.outputs()["bit_speed"]]

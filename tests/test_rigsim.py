@@ -274,7 +274,7 @@ for n in {outputs!r}:
     code = """
 from drillstring import DrillStringParams
 from drillstring.simulator import simulate
-s = simulate(DrillStringParams(), 4.0, output_interval=0.01)
+s = simulate(DrillStringParams(**{"simulation.integrator": "bs3"}), 4.0, output_interval=0.01)  # the FMU's ("auto")
 out["time"] = s.time
 out["bit_speed"] = s.bit_speed
 """

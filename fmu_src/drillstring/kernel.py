@@ -37,8 +37,7 @@ from .delay_buffer import buffer_find_delay_hinted, buffer_push_counted
 from .laws import friction_coefficient, hb_stress, wall_friction
 from .model import bit_rock_constants, torsional_block
 
-__all__ = ["KernelModel", "pack_model", "rhs", "advance", "advance_intervals", "substeps", "INFO_FIELDS",
-           "STATUS_TEXT", "N_INPUTS"]
+__all__ = ["KernelModel", "pack_model", "rhs", "advance", "INFO_FIELDS", "STATUS_TEXT", "N_INPUTS"]
 
 STICK_RELAXATION = 0.02  # s, decay time of the residual bit speed inside the stick band
 # While the bit sticks the history is thinned to one sample per STICK_SAMPLE_INTERVAL: the
@@ -55,11 +54,16 @@ KEEP_BEFORE_CROSSING = 1000
  S_STICK_BAND, S_TAU_Y, S_KF, S_NF, S_MUD_AXIAL, S_MUD_TORSIONAL, S_MUD_RIGID,
  S_SURFACE_TORQUE0, S_GJ_TOP, S_BIT_INERTIA_INV, S_TORQUE_MODE, S_BLOCK_MODE, S_TOP_DRIVE_INERTIA,
  S_LINE_STIFFNESS, S_LINE_DAMPING, S_HOOK_LOAD0, S_INTEGRATOR,
- S_CONTACT, S_CONTACT_VREG, S_CONTACT_VSTR, S_CONTACT_TENSION) = range(38)
-N_SCALARS = 38
+ S_CONTACT, S_CONTACT_VREG, S_CONTACT_VSTR, S_CONTACT_TENSION,
+ S_RTOL, S_ATOL, S_MAX_STEP, S_MIN_STEP, S_SLIDE_STEP, S_NEAR_ROCK) = range(44)
+N_SCALARS = 44
+# bs3_adaptive: off bottom within this many steady depths of cut of the rock, the steps are
+# held to simulation.sliding_time_step (adaptive.py: the delayed bottom stored meanwhile)
+NEAR_ROCK_DEPTHS = 10.0
 
 # simulation.integrator, in S_INTEGRATOR
-INTEGRATORS = {"rk4": 0.0, "bs3": 1.0}
+INTEGRATORS = {"rk4": 0.0, "bs3": 1.0, "bs3_adaptive": 2.0}
+ADAPTIVE = 2.0
 
 # the boundary inputs, in the order of drillstring.signals.INPUTS (array ``u``)
 U_OMEGA_TOP, U_HOOK_LOAD, U_TOP_DRIVE_TORQUE, U_BLOCK_VELOCITY = range(4)
@@ -83,9 +87,12 @@ STATUS_OK, STATUS_HISTORY, STATUS_BLOWUP, STATUS_GROW = 0, 1, 2, 3
 N_CONTACT_ROWS = 13
 
 # rows of advance()'s work array: k1..k4, the trial state, rhs scratch, and the carry of
-# the first-same-as-last right-hand side across calls (state; [valid, t, theta, u...])
+# the first-same-as-last right-hand side across calls (state; [valid, t, theta, u...]);
+# the adaptive scheme's rows (adaptive.py): dense-output state, controller record, the
+# info vector at the step's start and at its trial end
 W_CARRY, W_CARRY_KEY = 6, 7
-WORK_ROWS = 8
+W_DENSE, W_CTRL, W_INFO0, W_INFO1 = 8, 9, 10, 11
+WORK_ROWS = 12
 STATUS_TEXT = {0: "ok", 1: "the delay history is too short (a stick outlasts the buffer)",
                2: "the integration blew up (non-finite or runaway state)",
                3: "the delay history buffer must grow before the next sample"}
@@ -145,7 +152,12 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_LINE_STIFFNESS] = params.hoisting.line_stiffness
     s[S_LINE_DAMPING] = params.hoisting.line_damping
     s[S_HOOK_LOAD0] = steady.hook_load
-    s[S_INTEGRATOR] = INTEGRATORS[params.simulation.integrator]
+    sim = params.simulation
+    s[S_INTEGRATOR] = INTEGRATORS.get(sim.integrator, INTEGRATORS["bs3"])   # "auto": the Simulator decides
+    s[S_RTOL], s[S_ATOL] = sim.relative_tolerance, sim.absolute_tolerance
+    s[S_MAX_STEP], s[S_MIN_STEP] = sim.max_time_step, sim.min_time_step
+    s[S_SLIDE_STEP] = sim.sliding_time_step      # bs3_adaptive across the axial sliding surface (adaptive.py)
+    s[S_NEAR_ROCK] = NEAR_ROCK_DEPTHS * b.n_blades * steady.depth_of_cut    # in depth-of-cut units (Eq. 8)
     contact = basis.contact is not None and params.contact.on
     s[S_CONTACT] = 1.0 if contact else 0.0
     s[S_CONTACT_VREG] = params.contact.regularisation_speed
@@ -629,118 +641,6 @@ def forget_carry(work):
 
 def work_allocate(size: int, n_axial: int, n_torsional: int):
     """The ``work`` array of :func:`advance` for a state of ``size`` entries."""
-    return np.zeros((WORK_ROWS, max(size, 4 + n_axial + n_torsional + 4, 3 + N_INPUTS)))
-
-
-@njit(_nrt=False)
-def substeps(dt, time_step):
-    """Number of equal internal steps of a call of length ``dt``: ceil(dt / h), at least 1
-    (the rule of :meth:`drillstring.simulator.Simulator.step`)."""
-    n = int(math.ceil(dt / time_step - 1e-9))
-    return n if n > 1 else 1
-
-
-@njit(_nrt=False)
-def step_held(z, theta, clock, omega_prev, top_projection, u, m, times, values, meta, hint, info, work, out_index,
-              out, jump_start, time_step, dt, t_end, origin, omega_top, hook_load, top_drive_torque,
-              block_velocity):
-    """One :meth:`drillstring.simulator.Simulator.step` in one compiled call (an FMU's doStep).
-
-    The inputs (already checked) are held in ``u``.  In speed mode a jump of the surface
-    speed from ``omega_prev[0]`` moves the torsional modal speeds ``z[jump_start:...]`` by
-    ``-top_projection * jump`` (the bit's speed stays continuous).  The step length is
-    ``t_end - (origin + clock[0])`` when ``t_end`` is a number and that is > 0 (a step that
-    ends exactly on a master's communication point), else ``dt``; it takes
-    :func:`substeps` equal internal steps of :func:`advance`.  On success ``clock[0]``
-    moves by the step length and ``out[k] = info[out_index[k]]`` (the outputs).
-
-    Returns (status, steps_done, step_length); on a non-zero status ``clock[0]`` is
-    unchanged and the state is the one after ``steps_done`` internal steps (the caller
-    finishes the step, e.g. after growing the delay buffer).
-    """
-    if t_end == t_end:
-        length = t_end - (origin + clock[0])
-        if length > 0.0:
-            dt = length
-    u[U_OMEGA_TOP] = omega_top
-    u[U_HOOK_LOAD] = hook_load
-    u[U_TOP_DRIVE_TORQUE] = top_drive_torque
-    u[U_BLOCK_VELOCITY] = block_velocity
-    jump = omega_top - omega_prev[0]
-    if jump != 0.0 and not m.scalars[S_TORQUE_MODE] > 0.0:
-        for i in range(top_projection.shape[0]):
-            z[jump_start + i] = z[jump_start + i] - top_projection[i] * jump
-        omega_prev[0] = omega_top
-    n_sub = substeps(dt, time_step)
-    t0 = clock[0]
-    st, done = advance(z, theta, t0, dt / n_sub, n_sub, u, m, times, values, meta, hint, info, work)
-    if st != STATUS_OK:
-        return st, done, dt
-    clock[0] = t0 + dt
-    for k in range(out_index.shape[0]):
-        out[k] = info[out_index[k]]
-    return STATUS_OK, n_sub, dt
-
-
-@njit(_nrt=False)
-def advance_intervals(z, theta, clock, lengths, k0, u, m, times, values, meta, hint, info, work, time_step,
-                      record, progress):
-    """Advance through the output intervals of ``lengths[k0], lengths[k0 + 1], ...`` seconds
-    from ``clock[0]`` with the inputs ``u`` held, as repeated :meth:`Simulator.step` calls
-    would (same internal steps, same arithmetic), copying ``info`` into ``record[k + 1]``
-    after interval k.
-
-    ``progress`` (2,) receives [intervals completed, steps done in the interval that
-    stopped]; returns the status of :func:`advance` (on a non-zero status the state is
-    the one after those steps, ``clock[0]`` the start of that interval, and the caller
-    finishes the interval itself, e.g. after growing the delay buffer).
-    """
-    k = k0
-    n_end = lengths.shape[0]
-    while k < n_end:
-        t0 = clock[0]
-        dt = lengths[k]
-        n_sub = substeps(dt, time_step)
-        h = dt / n_sub
-        st, done = advance(z, theta, t0, h, n_sub, u, m, times, values, meta, hint, info, work)
-        if st != STATUS_OK:
-            progress[0] = k
-            progress[1] = done
-            return st
-        clock[0] = t0 + dt
-        for i in range(info.shape[0]):
-            record[k + 1, i] = info[i]
-        k += 1
-    progress[0] = k
-    progress[1] = 0
-    return STATUS_OK
-
-
-@njit(_nrt=False)
-def step_schedule(z, theta, clock, omega_prev, top_projection, u, m, times, values, meta, hint, info, work,
-                  out_index, out, jump_start, time_step, lengths, inputs, k0, record, progress):
-    """:func:`step_held` for the intervals ``lengths[k0:]`` with the inputs ``inputs[k]``
-    (rows of [omega_top, hook_load, top_drive_torque, block_velocity], checked by the
-    caller) held over interval k, copying ``info`` into ``record[k + 1]``: the calls of
-    :meth:`drillstring.simulator.Simulator.step` that :func:`drillstring.simulator.simulate`
-    makes for inputs given as functions of time, in one compiled loop.
-
-    ``progress`` (3,) receives [intervals completed, internal steps done and step length
-    of the interval that stopped]; returns the status of :func:`step_held` (on a non-zero
-    status ``clock[0]`` is the start of that interval and the caller finishes it).
-    """
-    k = k0
-    while k < lengths.shape[0]:
-        st, done, length = step_held(z, theta, clock, omega_prev, top_projection, u, m, times, values, meta, hint,
-                                     info, work, out_index, out, jump_start, time_step, lengths[k], math.nan, 0.0,
-                                     inputs[k, 0], inputs[k, 1], inputs[k, 2], inputs[k, 3])
-        if st != STATUS_OK:
-            progress[0] = k
-            progress[1] = done
-            progress[2] = length
-            return st
-        for i in range(info.shape[0]):
-            record[k + 1, i] = info[i]
-        k += 1
-    progress[0] = k
-    return STATUS_OK
+    work = np.zeros((WORK_ROWS, max(size, 4 + n_axial + n_torsional + 4, 3 + N_INPUTS, len(INFO_FIELDS), 16)))
+    work[W_CTRL, 0] = -1.0      # adaptive: no step size proposed yet (the first is simulation.time_step)
+    return work

@@ -229,14 +229,38 @@ SCHEMA: tuple[Group, ...] = (
     ),
     _group(
         "simulation", "Nonlinear time simulation",
-        F("time_step", "s", 1e-3, "Internal fixed step of the integrator", "assumed (converged, see tests)",
-          low=1e-6, high=0.02),
-        F("integrator", "", "bs3",
-          "Explicit fixed-step scheme: 'bs3' Bogacki-Shampine third order (three right-hand sides per "
-          "step), 'rk4' classical fourth order (four)",
-          "measured: at the default 1 ms through the default stick-slip, bs3 keeps the bit speed within "
-          "0.03 rad/s of a 0.25 ms rk4 reference over 20 s (rk4: 0.02) at 3/4 of the cost "
-          "(docs/model.md 'Speed')", kind=str, choices=("bs3", "rk4")),
+        F("time_step", "s", 1e-3, "Internal fixed step of the integrator ('bs3', 'rk4'); the first step of "
+          "'bs3_adaptive'", "assumed (converged, see tests)", low=1e-6, high=0.02),
+        F("integrator", "", "auto",
+          "Explicit scheme: 'bs3_adaptive' Bogacki-Shampine 3(2) with its embedded error estimate "
+          "controlling the step, the bit's switches located and the outputs sampled from the dense "
+          "output; 'bs3' the same third-order scheme at the fixed step time_step (three right-hand sides "
+          "per step), 'rk4' classical fourth order at the fixed step (four); 'auto': bs3_adaptive for "
+          "simulate() (severity maps, sweeps), bs3 for a stepped Simulator (the FMU: simulator.AUTO_INTEGRATOR)",
+          "measured (docs/model.md 'Adaptive steps'): bs3_adaptive at the defaults is within the fixed "
+          "1 ms bs3's distance of a 0.1 ms reference (closer at two of three points) and 2.4 times faster "
+          "in simulate(), 2.3 times at an FMU's 10 ms communication step; bs3 at 1 ms keeps the bit speed "
+          "within 0.03 rad/s of a 0.25 ms rk4 reference over 20 s (rk4: 0.02) at 3/4 of rk4's cost",
+          kind=str, choices=("auto", "bs3_adaptive", "bs3", "rk4")),
+        F("relative_tolerance", "1", 1e-4,
+          "Relative tolerance of bs3_adaptive's error control (per state component, max norm)",
+          "convergence study against a 0.1 ms fixed-step reference (docs/model.md 'Adaptive steps')",
+          low=1e-10, high=0.1),
+        F("absolute_tolerance", "SI unit of each state component (m, rad, m/s, rad/s)", 1e-6,
+          "Absolute tolerance of bs3_adaptive's error control, added to relative_tolerance |z| per state "
+          "component (modal coordinates and speeds)",
+          "convergence study against a 0.1 ms fixed-step reference (docs/model.md 'Adaptive steps')",
+          low=1e-12, high=1.0),
+        F("max_time_step", "s", 0.02, "Longest step of bs3_adaptive",
+          "convergence study (docs/model.md 'Adaptive steps')", low=1e-5, high=0.1),
+        F("sliding_time_step", "s", 0.5e-3,
+          "Step of bs3_adaptive across the axial sliding surface (on bottom, the bit velocity's sign, "
+          "where the friction force H(u') of Eq. 3 switches and the velocity chatters about zero): "
+          "accepted there whatever its error estimate, as the fixed schemes accept theirs",
+          "convergence study (docs/model.md 'Adaptive steps')", low=1e-6, high=0.02),
+        F("min_time_step", "s", 1e-6,
+          "Shortest step of bs3_adaptive's controller (a step this short is accepted whatever its error; "
+          "the hop over a located switch is shorter)", "assumed", low=1e-9, high=0.01),
         F("max_delay", "s", 20.0,
           "Longest bit-rock delay the history buffer holds at first (a longer stick doubles it, "
           "up to 16 times)", "assumed", low=0.1, high=3600.0),
@@ -477,9 +501,17 @@ def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
+def _step_bounds(v: Mapping[str, Any]) -> list[str]:
+    """bs3_adaptive's step bounds: min_time_step <= max_time_step."""
+    lo, hi = v["simulation.min_time_step"], v["simulation.max_time_step"]
+    if lo > hi:
+        return [f"simulation.min_time_step = {lo!r} s: must not exceed simulation.max_time_step = {hi!r} s"]
+    return []
+
+
 def _cross_checks(v: Mapping[str, Any]) -> list[str]:
     """Relations between fields (each message names the fields, values and units)."""
-    problems = []
+    problems = _step_bounds(v)
     for part in ("pipe", "collar"):
         di, do = v[f"geometry.{part}_inner_diameter"], v[f"geometry.{part}_outer_diameter"]
         if di >= do:

@@ -1,11 +1,17 @@
 """Nonlinear time simulation: :class:`Simulator` (what the FMU wraps) and :func:`simulate`.
 
-The simulator integrates the compiled right-hand side of :mod:`drillstring.kernel` with
-a fixed-step explicit scheme (``simulation.integrator``: Bogacki-Shampine 3(2) by default,
-or classical RK4).  A call to :meth:`Simulator.step` of length ``dt`` takes
-``ceil(dt / h)`` equal internal steps (h = ``simulation.time_step``), so communication
-steps that are multiples of h reproduce the same internal grid: the trajectory does not
-depend on the communication step.  Inputs are held over a step (zero-order hold).  A jump
+The simulator integrates the compiled right-hand side of :mod:`drillstring.kernel` by
+``simulation.integrator``: by default ``bs3_adaptive`` (:mod:`drillstring.adaptive`:
+Bogacki-Shampine 3(2) with its embedded error estimate controlling the step, the bit's
+switches located, outputs from the dense output), or a fixed-step scheme (``bs3``, ``rk4``).
+With a fixed scheme a call to :meth:`Simulator.step` of length ``dt`` takes ``ceil(dt / h)``
+equal internal steps (h = ``simulation.time_step``), so communication steps that are
+multiples of h reproduce the same internal grid: the trajectory does not depend on the
+communication step.  With ``bs3_adaptive`` a step ends exactly at the end of the call
+(several error-controlled steps inside it, the last one cut to land there), so the
+trajectory depends on the communication points within the tolerances; :func:`simulate`
+and :meth:`Simulator.run_intervals` step freely and sample the dense output at the output
+times (a step ends only where a timed input changes).  Inputs are held over a step (zero-order hold).  A jump
 of the surface speed is applied as an impulse on the torsional modal speeds that keeps
 the bit's speed continuous (the step reaches the bit through the string; with few modes
 a projection of the whole velocity field would make the bit jump, even backwards), the top
@@ -26,7 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernel, step_args
+from . import kernel, step_args, stepping
+from .adaptive import C_H, C_T, advance_adaptive
 from .layout import StateLayout, state_layout
 from .delay_buffer import (HINT_SIZE, buffer_allocate, buffer_capacity, buffer_fill_steady, buffer_grow,
                            buffer_push_counted, hint_allocate)
@@ -36,9 +43,24 @@ from .params import DrillStringParams, ParameterError
 from .signals import INPUTS, OUTPUTS
 
 __all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_BUFFER_GROWTH",
-           "HANG_TOLERANCE", "HANG_MAX_ITERATIONS"]
+           "HANG_TOLERANCE", "HANG_MAX_ITERATIONS", "AUTO_INTEGRATOR", "resolve_integrator"]
 
 MAX_BUFFER_GROWTH = 16
+
+# simulation.integrator = "auto" (the default): simulate() (and the severity maps and sweeps
+# that call it) samples its output grid from bs3_adaptive's dense output; a Simulator stepped
+# by a master (the FMU) keeps the fixed bs3, whose trajectory does not depend on the
+# communication step and which the rig's pinned numbers and the FMU-equals-simulator
+# contracts are written for (bs3_adaptive measured 2.3 times faster there too: docs/model.md
+# 'Adaptive steps'; pass it explicitly, or change "stepped" here once those are re-pinned)
+AUTO_INTEGRATOR = {"simulate": "bs3_adaptive", "stepped": "bs3"}
+
+
+def resolve_integrator(params, use: str = "stepped") -> str:
+    """The scheme ``params.simulation.integrator`` names for ``use`` ("simulate" or
+    "stepped"): itself, or for "auto" the entry of :data:`AUTO_INTEGRATOR`."""
+    name = params.simulation.integrator
+    return AUTO_INTEGRATOR[use] if name == "auto" else name
 
 # the hanging string's static equilibrium (Simulator._hang): Newton until the largest
 # residual (modal accelerations) is at most HANG_TOLERANCE times the
@@ -60,6 +82,9 @@ _OUTPUT_NAMES = tuple(s.name for s in OUTPUTS)
 _OUTPUT_INDEX = tuple(_INFO_OF[s.name] for s in OUTPUTS)
 _BOOL_POSITIONS = tuple(k for k, s in enumerate(OUTPUTS) if s.kind is bool)
 _OUTPUT_INDEX_ARRAY = np.array(_OUTPUT_INDEX, dtype=np.int64)
+# the work rows a restored state needs to continue bitwise: the carried first right-hand side,
+# its key, bs3_adaptive's controller (its step proposal) and the info at the step's start
+_CARRY_ROWS = [0, kernel.W_CARRY, kernel.W_CARRY_KEY, kernel.W_CTRL, kernel.W_INFO0]
 
 
 def _compiled_entry(dispatcher, args, model_type=None):
@@ -93,6 +118,9 @@ class Simulator:
     params : DrillStringParams
         Validated parameters; the operating point sets the steady state the modal
         coordinates are measured from and the nominal inputs.
+    integrator : str, optional
+        The scheme (a name of ``kernel.INTEGRATORS``) in place of ``simulation.integrator``
+        (whose "auto" is bs3 for a stepped simulator: :data:`AUTO_INTEGRATOR`).
 
     Notes
     -----
@@ -101,13 +129,18 @@ class Simulator:
     replace them only through :meth:`set_state`.
     """
 
-    def __init__(self, params: DrillStringParams):
+    def __init__(self, params: DrillStringParams, integrator: str | None = None):
         if not isinstance(params, DrillStringParams):
             raise TypeError(f"params must be a DrillStringParams, got {type(params).__name__}")
         self.params = params
+        self.integrator = resolve_integrator(params) if integrator is None else integrator
+        if self.integrator not in kernel.INTEGRATORS:
+            raise ValueError(f"integrator = {integrator!r}: must be one of {', '.join(kernel.INTEGRATORS)}")
+        self.adaptive = self.integrator == "bs3_adaptive"
         self.basis = modal_basis(params)
         self.steady = steady_state(params, self.basis)
         self.model = kernel.pack_model(self.basis, self.steady, params)
+        self.model.scalars[kernel.S_INTEGRATOR] = kernel.INTEGRATORS[self.integrator]
         self.torque_mode = params.top_drive.mode == "torque"
         self.clearance = initial_clearance(params)   # the bit's height above the hole bottom at t = 0
         self.layout = state_layout(self.basis.n_axial, self.basis.n_torsional, self.torque_mode)
@@ -125,6 +158,7 @@ class Simulator:
         self._top_projection = m2_inv_psi / (self.basis.psi_bit @ m2_inv_psi)
         self._initial_capacity = int(buffer_capacity(params.simulation.max_delay, self.time_step))
         self._work = kernel.work_allocate(self.layout.size, nx, nt)
+        self._work[kernel.W_CTRL, C_H] = self.time_step     # bs3_adaptive's first step
         self._info = np.zeros(len(kernel.INFO_FIELDS))
         self._failed = ""
         self._nominal = self._nominal_of(self.steady)
@@ -140,7 +174,8 @@ class Simulator:
         self._out = np.zeros(len(OUTPUTS))          # outputs of the last step_to (OUTPUTS order)
         self._progress = np.zeros(2, dtype=np.int64)
         self._run_intervals = None
-        self._schedule = None                       # compiled kernel.step_schedule (simulate's timed inputs)
+        self._schedule = None                       # compiled stepping.step_schedule (simulate's timed inputs)
+        self._adaptive_schedule = None              # compiled stepping.adaptive_schedule (bs3_adaptive)
         self._schedule_progress = np.zeros(3)
         self._reset_state()
         self._model_type = None
@@ -150,6 +185,13 @@ class Simulator:
         self._advance = _compiled_entry(kernel.advance, (self.z, self.theta, 0.0, self.time_step, 1, self._u,
                                                          self.model, self.times, self.values, self.meta,
                                                          self.hint, self._info, self._work), self._model_type)
+        self._no_grid = np.zeros(0)
+        self._no_record = np.zeros((1, len(kernel.INFO_FIELDS)))
+        self._adaptive = None
+        if self.adaptive:
+            self._adaptive = _compiled_entry(advance_adaptive, (
+                self.z, self.theta, 0.0, 1.0, self._u, self.model, self.times, self.values, self.meta, self.hint,
+                self._info, self._work, self._no_grid, 0, self._no_record), self._model_type)
         # the compiled step's constants and its table of array addresses (refilled by _bind)
         self._step_params = np.array([self.time_step, self._hook_low, self._hook_high])
         self._step_table = None
@@ -158,7 +200,7 @@ class Simulator:
                                                                                         0.0, 0.0, 0.0))
 
     def _bind(self) -> None:
-        """The arrays and constants of every kernel.step_held call, bound once (the per-step
+        """The arrays and constants of every stepping.step_held call, bound once (the per-step
         path passes them as one tuple); rebound whenever an array is replaced (set_state,
         a grown history)."""
         # the arrays stay referenced here while the table of their addresses is in use; the
@@ -386,7 +428,7 @@ class Simulator:
         """Advance until ``start_time + time`` is ``t_end`` (an FMU's doStep), inputs held.
 
         The per-call path of an FMU: all four inputs given as floats, one compiled call
-        (:func:`drillstring.kernel.step_held`), no allocation but the returned list.  The
+        (:func:`drillstring.stepping.step_held`), no allocation but the returned list.  The
         step is ``t_end - (start_time + time)`` long, so the clock ends exactly on a
         master's communication point and does not drift; ``dt`` (> 0) is its length when
         that is not > 0 (a step shorter than the clock's resolution).
@@ -449,7 +491,7 @@ class Simulator:
         on, or raise SimulationError (ValueError, nothing changed, for a result no step gives)."""
         status, done, length = int(status), int(done), float(length)
         if not (0.0 < length < math.inf and 0 < status < len(kernel.STATUS_TEXT)
-                and 0 <= done <= kernel.substeps(length, self.time_step)):
+                and 0 <= done <= stepping.substeps(length, self.time_step)):
             raise ValueError(f"finish_step(status={status}, done={done}, length={length!r}): not the result of "
                              f"a step the compiled step stopped early (status 1..{len(kernel.STATUS_TEXT) - 1}, "
                              f"0 <= done <= the step's internal steps, length a finite number > 0 s)")
@@ -486,10 +528,45 @@ class Simulator:
         """Finish a step of ``length`` s the compiled step stopped after ``done`` internal
         steps (clock not moved): grow the history and go on, or fail."""
         t0 = self._time[0]
-        n_sub = kernel.substeps(length, self.time_step)
-        self._recover(status, t0, length / n_sub, n_sub, done)
-        self._time[0] = t0 + length
+        if self.adaptive:
+            # the clock is the time the state reached, ``length`` the rest of the step
+            target = t0 + length
+            self._resume_adaptive(status, lambda: self._advance_adaptive(target))
+            self._time[0] = target
+        else:
+            n_sub = stepping.substeps(length, self.time_step)
+            self._recover(status, t0, length / n_sub, n_sub, done)
+            self._time[0] = t0 + length
         self._out[:] = self._info[_OUTPUT_INDEX_ARRAY]
+
+    def _grow_or_fail(self, status: int, t: float) -> None:
+        """After a kernel status: double the delay history (and rebind), or fail with the reason."""
+        if status in (kernel.STATUS_GROW, kernel.STATUS_HISTORY):
+            if status == kernel.STATUS_HISTORY or len(self.times) >= MAX_BUFFER_GROWTH * self._initial_capacity:
+                self._fail(f"at t = {t:.6g} s: {kernel.STATUS_TEXT[status]}: the "
+                           f"delay ({self._info[kernel.I_DELAY]:.6g} s) exceeds what the history holds "
+                           f"({len(self.times)} samples, at most {MAX_BUFFER_GROWTH} x the "
+                           f"{self._initial_capacity} sized for simulation.max_delay = "
+                           f"{self.params.simulation.max_delay:g} s)")
+            self.times, self.values, self.meta = buffer_grow(self.times, self.values, self.meta, 2 * len(self.times))
+            self._bind()
+        elif status != kernel.STATUS_OK:
+            self._fail(f"at t = {t:.6g} s: {kernel.STATUS_TEXT[status]}")
+
+    def _resume_adaptive(self, status: int, call) -> None:
+        """Grow the history (or fail) and repeat ``call`` (an adaptive kernel call going on
+        from the time the state reached, returning its status) until it succeeds."""
+        while status != kernel.STATUS_OK:
+            self._grow_or_fail(status, float(self._work[kernel.W_CTRL, C_T]))
+            status = call()
+
+    def _advance_adaptive(self, target: float) -> int:
+        """bs3_adaptive from the state's time to ``target``, inputs held (no output grid)."""
+        self._time[0] = self._work[kernel.W_CTRL, C_T]
+        status, _ = self._adaptive(self.z, self.theta, self._time[0], target, self._u, self.model, self.times,
+                                   self.values, self.meta, self.hint, self._info, self._work, self._no_grid, 0,
+                                   self._no_record)
+        return status
 
     def _recover(self, status: int, t0: float, h: float, n_sub: int, done_total: int) -> None:
         """Finish a step the kernel stopped after ``done_total`` of its ``n_sub`` internal
@@ -545,10 +622,13 @@ class Simulator:
             raise ValueError("; ".join(problems))
         if self._failed:
             raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
+        if self.adaptive:
+            self._schedule_adaptive(lengths, np.tile(np.array(held), (len(lengths), 1)), record)
+            return
         self.step(float(lengths[0]), omega_top, hook_load, top_drive_torque, block_velocity)
         record[1] = self._info
         if not self._run_intervals:
-            self._run_intervals = _compiled_entry(kernel.advance_intervals, (
+            self._run_intervals = _compiled_entry(stepping.advance_intervals, (
                 self.z, self.theta, self._time, lengths, 1, self._u, self.model, self.times, self.values,
                 self.meta, self.hint, self._info, self._work, self.time_step, record, self._progress),
                 self._model_type)
@@ -561,7 +641,7 @@ class Simulator:
                 return
             k, done = int(self._progress[0]), int(self._progress[1])
             dt = float(lengths[k])
-            n_sub = kernel.substeps(dt, self.time_step)
+            n_sub = stepping.substeps(dt, self.time_step)
             t0 = self._time[0]
             self._recover(status, t0, dt / n_sub, n_sub, done)
             self._time[0] = t0 + dt
@@ -594,8 +674,11 @@ class Simulator:
         self._check_record(record, n)
         if self._failed:
             raise SimulationError(f"the simulation failed earlier ({self._failed}); restore a state or reset")
+        if self.adaptive:
+            self._schedule_adaptive(lengths, inputs, record)
+            return
         if self._schedule is None:
-            self._schedule = _compiled_entry(kernel.step_schedule, self._held_arrays() + (
+            self._schedule = _compiled_entry(stepping.step_schedule, self._held_arrays() + (
                 self._jump_start, self.time_step, lengths, inputs, 0, record, self._schedule_progress),
                 self._model_type)
         k = 0
@@ -609,8 +692,21 @@ class Simulator:
             record[k + 1] = self._info
             k += 1
 
+    def _schedule_adaptive(self, lengths, inputs, record) -> None:
+        """run_schedule / run_intervals by bs3_adaptive (stepping.adaptive_schedule): the
+        outputs at the interval ends from the dense output, steps ended where the inputs change."""
+        grid = self._time[0] + np.cumsum(lengths)
+        args = lambda k: self._held_arrays()[:13] + (self._jump_start, grid, inputs, k, record, self._progress)
+        if self._adaptive_schedule is None:
+            self._adaptive_schedule = _compiled_entry(stepping.adaptive_schedule, args(0), self._model_type)
+        call = lambda: self._adaptive_schedule(*args(int(self._progress[0])))
+        self._progress[0] = 0
+        self._resume_adaptive(call(), call)
+        self._time[0] = grid[-1]
+        self._out[:] = self._info[_OUTPUT_INDEX_ARRAY]
+
     def _held_arrays(self) -> tuple:
-        """The arrays of kernel.step_held, the model as one KernelModel (the current ones:
+        """The arrays of stepping.step_held, the model as one KernelModel (the current ones:
         set_state and a grown history replace some)."""
         return (self.z, self.theta, self._time, self._omega_prev, self._top_projection, self._u, self.model,
                 self.times, self.values, self.meta, self.hint, self._info, self._work, _OUTPUT_INDEX_ARRAY, self._out)
@@ -658,7 +754,7 @@ class Simulator:
             "nominal": self._nominal.copy(),
             # the first right-hand side the next step reuses (kernel.advance), so that a
             # restored run takes the very arithmetic the uninterrupted one takes
-            "carry": self._work[[0, kernel.W_CARRY, kernel.W_CARRY_KEY]].copy(),
+            "carry": self._work[_CARRY_ROWS].copy(),
         }
 
     def set_state(self, state: dict) -> None:
@@ -698,8 +794,8 @@ class Simulator:
         self._failed = ""   # a restored state is consistent: stepping may go on from it
         self._bind()
         carry = np.array(state.get("carry", ()), dtype=np.float64)
-        if carry.shape == (3, self._work.shape[1]) and np.all(np.isfinite(carry)):
-            self._work[[0, kernel.W_CARRY, kernel.W_CARRY_KEY]] = carry
+        if carry.shape == (len(_CARRY_ROWS), self._work.shape[1]) and np.all(np.isfinite(carry)):
+            self._work[_CARRY_ROWS] = carry
         else:
             kernel.forget_carry(self._work)   # the next step computes its first right-hand side
 
@@ -736,7 +832,9 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
     t_end : float
         End time (s), > 0.
     output_interval : float
-        Communication/output step (s); the internal step is ``simulation.time_step``.
+        Output step (s).  bs3_adaptive (simulation.integrator "auto", the default, or
+        "bs3_adaptive") samples its dense output there (a step ends only where a timed input changes); the
+        fixed schemes step ``simulation.time_step`` inside each interval.
     omega_top, hook_load, top_drive_torque, block_velocity : None, float or callable(t) -> float
         Inputs held over each output interval (None: the values ``Simulator.nominal_inputs``).
     progress : bool
@@ -749,7 +847,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
         problems.append(f"output_interval = {output_interval!r} s: must be a finite number > 0")
     if problems:
         raise ValueError("; ".join(problems))
-    sim = Simulator(params)
+    sim = Simulator(params, resolve_integrator(params, "simulate"))
     n_out = max(1, int(round(t_end / output_interval)))
     times = np.linspace(0.0, n_out * output_interval, n_out + 1)
     lengths = np.diff(times)

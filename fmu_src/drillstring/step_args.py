@@ -2,7 +2,7 @@
 C function: an FMU's doStep unboxes one small array from Python, or runs no Python.
 
 A call from Python into compiled code unboxes every array argument: :func:`drillstring.
-kernel.step_held` takes 14 arrays and the 31 of the :class:`~drillstring.kernel.
+stepping.step_held` takes 14 arrays and the 31 of the :class:`~drillstring.kernel.
 KernelModel`.  Binding them in a numba ``StructRef`` removes the unboxing but adds it
 back as reference counting (every field read increfs its arrays: no faster).  So
 :func:`address_table` records each array's data address and shape once, in a table the
@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from . import kernel
+from . import kernel, stepping
 from ._jit import JIT_ENABLED, njit
 
 __all__ = ["ARRAYS", "address_table", "step_bound", "fast_step_address", "INPUT_LIMITS"]
@@ -148,7 +148,7 @@ if JIT_ENABLED:
 
     @njit
     def step_bound(table, dt, t_end, origin, omega_top, hook_load, top_drive_torque, block_velocity):
-        """:func:`drillstring.kernel.step_held` on the arrays of :func:`address_table`."""
+        """:func:`drillstring.stepping.step_held` on the arrays of :func:`address_table`."""
         m = kernel.KernelModel(
             _f1(table, 7),
             _f2(table, 8),
@@ -182,7 +182,7 @@ if JIT_ENABLED:
             _f2(table, 36),
             _f2(table, 37))
         params = carray(_f64_pointer(table[0, 1]), 3)
-        return kernel.step_held(_f1(table, 1), _f1(table, 2), _f1(table, 3), _f1(table, 4), _f1(table, 5), _f1(table, 6), m,
+        return stepping.step_held(_f1(table, 1), _f1(table, 2), _f1(table, 3), _f1(table, 4), _f1(table, 5), _f1(table, 6), m,
                                 _f1(table, 38), _f2(table, 39), _i1(table, 40), _f1(table, 41),
                                 _f1(table, 42), _f2(table, 43), _i1(table, 44), _f1(table, 45),
                                 table[0, 0], params[0], dt, t_end, origin, omega_top, hook_load, top_drive_torque,
@@ -212,11 +212,11 @@ if JIT_ENABLED:
         return fast_step.address
 else:
     def step_bound(table, dt, t_end, origin, omega_top, hook_load, top_drive_torque, block_velocity):
-        """:func:`drillstring.kernel.step_held` on the arrays of :func:`address_table` (plain Python)."""
+        """:func:`drillstring.stepping.step_held` on the arrays of :func:`address_table` (plain Python)."""
         jump_start, params, arrays = table
         n_model = len(kernel.KernelModel._fields)
         model = kernel.KernelModel(*arrays[6:6 + n_model])
-        return kernel.step_held(*arrays[:6], model, *arrays[6 + n_model:], jump_start, params[0], dt, t_end, origin,
+        return stepping.step_held(*arrays[:6], model, *arrays[6 + n_model:], jump_start, params[0], dt, t_end, origin,
                                 omega_top, hook_load, top_drive_torque, block_velocity)
 
     def fast_step_address() -> int:
