@@ -238,7 +238,7 @@ def test_timed_inputs_run_in_one_compiled_loop_as_step_by_step():
     import numpy as np
     from drillstring import DrillStringParams, simulate
     from drillstring.simulator import Simulator
-    p = DrillStringParams()
+    p = DrillStringParams(**{"simulation.integrator": "bs3"})    # the fixed step both ways
     speed = lambda t: 20.0 + 3.0 * math.sin(2.0 * t)  # noqa: E731
     r = simulate(p, 3.0, output_interval=0.01, omega_top=speed)
     sim = Simulator(p)
