@@ -53,7 +53,8 @@ def main(argv=None) -> None:
     from drillstring import DrillStringParams, modal_basis, simulate
 
     omega = 2.0 * math.pi
-    fine = DrillStringParams.from_toml(WELL_A).replace(**{"operating.omega": omega})
+    fine = DrillStringParams.from_toml(WELL_A).replace(**{"operating.omega": omega,
+                                                          "simulation.integrator": "bs3"})   # fixed steps
     well = fine.replace(**{"simulation.time_step": OFF_BOTTOM_STEP})
     basis = modal_basis(well)
     ramp = lambda t: min(t / 5.0, 1.0) * omega  # noqa: E731

@@ -298,7 +298,7 @@ def test_chart_severity_and_modes_commands_take_a_case(tmp_path):
 def test_off_bottom_start_up_converges_in_the_time_step():
     """Off bottom nothing but the wall and the mud acts on the string: the 2.5 ms step of
     benchmarks/bench_wells.py (OFF_BOTTOM_STEP) against 0.25 ms, 30 s of the start-up."""
-    p = DrillStringParams.from_toml(WELL_A)
+    p = DrillStringParams.from_toml(WELL_A).replace(**{"simulation.integrator": "bs3"})   # the fixed step
     coarse = _startup(p.replace(**{"simulation.time_step": 2.5e-3}), 30.0)
     fine = _startup(p.replace(**{"simulation.time_step": 2.5e-4}), 30.0)
     assert np.abs(coarse.bit_speed - fine.bit_speed).max() < 0.01
