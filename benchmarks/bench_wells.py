@@ -15,8 +15,10 @@ Measured, best of ``--repeats`` each, alternating:
 * ``wellA-1ms``: the same at the schema's 1 ms step (the step drilling needs);
 * ``wellA-held``: at 60 rpm held from t = 0 (one compiled loop, no Python per output
   interval), 2.5 ms;
-* ``paper``: ``simulate(DrillStringParams(), t_end)``, the kernel's reference case
-  (``bench_kernel.py``).
+* ``wellA-adapt``: the ramp with ``simulation.integrator = "bs3_adaptive"`` (the error-
+  controlled steps of docs/model.md 'Adaptive steps', schema tolerances);
+* ``paper``: ``simulate(DrillStringParams(), t_end)`` at the fixed 1 ms bs3 step, the
+  kernel's reference case (``bench_kernel.py``; the default integrator is now 'auto').
 
 The peer's mechanics core (DrillPyze) ran Well A at about 190x real time at 10 m cells
 with coupled friction, measured on this machine (issue 13).
@@ -56,13 +58,15 @@ def main(argv=None) -> None:
     fine = DrillStringParams.from_toml(WELL_A).replace(**{"operating.omega": omega,
                                                           "simulation.integrator": "bs3"})   # fixed steps
     well = fine.replace(**{"simulation.time_step": OFF_BOTTOM_STEP})
+    adaptive = fine.replace(**{"simulation.integrator": "bs3_adaptive"})   # error-controlled (issue 14)
     basis = modal_basis(well)
     ramp = lambda t: min(t / 5.0, 1.0) * omega  # noqa: E731
     cases = {
         "wellA": lambda: simulate(well, args.t_end, omega_top=ramp),
         "wellA-1ms": lambda: simulate(fine, args.t_end, omega_top=ramp),
         "wellA-held": lambda: simulate(well, args.t_end),
-        "paper": lambda: simulate(DrillStringParams(), args.t_end),
+        "wellA-adapt": lambda: simulate(adaptive, args.t_end, omega_top=ramp),
+        "paper": lambda: simulate(DrillStringParams(**{"simulation.integrator": "bs3"}), args.t_end),
     }
     for run in cases.values():      # compile and warm up
         run()

@@ -187,7 +187,10 @@ def test_cancelling_a_point_run_kills_its_process():
     start_fork_server()
     before = _pids()
     runner = JobRunner()
-    runner.start("point", run_at, DrillStringParams(), 20.0, 44e3, "rest", 3000.0)   # ~5 s of work
+    # the fixed step: its bar moves by hundredths (bs3_adaptive runs in one call, so that the
+    # result does not depend on the bar: simulate's _chunk)
+    slow = DrillStringParams(**{"simulation.integrator": "bs3"})
+    runner.start("point", run_at, slow, 20.0, 44e3, "rest", 3000.0)   # ~5 s of work
     end = time.monotonic() + 300
     while runner.snapshot()["fraction"] == 0.0 and time.monotonic() < end:
         time.sleep(0.02)

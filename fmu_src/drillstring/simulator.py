@@ -821,6 +821,13 @@ class SimulationResult:
         np.savetxt(path, data, delimiter=",", header=",".join(["time"] + names), comments="")
 
 
+def _chunk(n_out: int, bar, sim: Simulator) -> int:
+    """Output intervals per compiled call: all of them without a progress bar, or with
+    bs3_adaptive (its steps run on across the output grid; a call ends a step, so chunks
+    would change the result), else a hundredth of the run per bar update."""
+    return n_out if bar is None or sim.adaptive else max(1, n_out // 100)
+
+
 def simulate(params: DrillStringParams, t_end: float, *, output_interval: float = 0.01,
              omega_top=None, hook_load=None, top_drive_torque=None, block_velocity=None,
              progress: bool = False) -> SimulationResult:
@@ -864,7 +871,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
     if not any(callable(source) for source in sources):
         # inputs held for the whole run: the intervals run in one compiled loop
         held = [None if source is None else float(source) for source in sources]
-        chunk = n_out if bar is None else max(1, n_out // 100)
+        chunk = _chunk(n_out, bar, sim)
         for k in range(0, n_out, chunk):
             part = lengths[k:k + chunk]
             sim.run_intervals(part, record[k:k + len(part) + 1], *held)
@@ -880,7 +887,7 @@ def simulate(params: DrillStringParams, t_end: float, *, output_interval: float 
                 inputs[:, i] = nominal[signal.name] if source is None else float(source)
             else:
                 inputs[:, i] = [float(source(t)) for t in times[:-1]]
-        chunk = n_out if bar is None else max(1, n_out // 100)
+        chunk = _chunk(n_out, bar, sim)
         for k in range(0, n_out, chunk):
             sim.run_schedule(lengths[k:k + chunk], inputs[k:k + chunk], record[k:k + chunk + 1])
             if bar is not None:
