@@ -610,9 +610,7 @@ class Simulator:
             raise ValueError(f"lengths: expected a 1-d sequence of interval lengths, got shape {lengths.shape}")
         if len(lengths) == 0:
             return
-        bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
-        if bad:
-            raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(bad[:5]))
+        _check_lengths(lengths)
         self._check_record(record, len(lengths))
         nom = self._nominal
         held = tuple(float(nom[i] if v is None else v)     # as step() reads them
@@ -661,9 +659,7 @@ class Simulator:
                              f"{inputs.shape}")
         if n == 0:
             return
-        problems = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
-        if problems:
-            raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(problems[:5]))
+        _check_lengths(lengths)
         low = np.array([r[2] for r in self._input_ranges])
         high = np.array([r[3] for r in self._input_ranges])
         bad = np.nonzero(~((inputs >= low) & (inputs <= high)).all(axis=1))[0]
@@ -819,6 +815,13 @@ class SimulationResult:
         names = list(self.outputs)
         data = np.column_stack([self.time] + [np.asarray(self.outputs[k], dtype=float) for k in names])
         np.savetxt(path, data, delimiter=",", header=",".join(["time"] + names), comments="")
+
+
+def _check_lengths(lengths: np.ndarray) -> None:
+    """Refuse interval lengths that are not finite numbers > 0 s (the first five named)."""
+    bad = [f"interval {k}: {v!r} s" for k, v in enumerate(lengths.tolist()) if not (0.0 < v < math.inf)]
+    if bad:
+        raise ValueError("the interval lengths must be finite numbers > 0 s: " + ", ".join(bad[:5]))
 
 
 def _chunk(n_out: int, bar, sim: Simulator) -> int:

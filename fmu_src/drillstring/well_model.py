@@ -63,6 +63,11 @@ class StringSections:
     contact_radius: np.ndarray     # m
     buoyed_weight: np.ndarray      # N/m, m g (1 - rho_mud / rho_steel)
 
+    def component_at(self, md) -> np.ndarray:
+        """Index (from the top) of the component at each measured depth (a junction belongs
+        to the lower one)."""
+        return np.clip(np.searchsorted(self.starts, md, side="right") - 1, 0, len(self.lengths) - 1)
+
 
 def string_sections(params) -> StringSections:
     comps = params.components[::-1]           # from the surface down
@@ -156,14 +161,14 @@ def well_basis(params):
     counts = [v["modes.quadrature_nodes"] or max(16, 4 * max(ax.count, to.count), int(math.ceil(p * length)) + 16)
               for p, length in zip(p_max, sec.lengths)]
     x, w = _interval_nodes(sec.starts, counts)
-    section = np.clip(np.searchsorted(sec.starts, x, side="right") - 1, 0, len(sec.lengths) - 1)
+    section = sec.component_at(x)
     # mud and contact nodes: split at every break, at most modes.node_spacing apart (and
     # at least two per interval)
     breaks = contact_node_breaks(params, sec)
     spacing = v["modes.node_spacing"]
     mud_x, mud_w = _interval_nodes(breaks, [max(2, int(math.ceil((hi - lo) / spacing - 1e-9)))
                                             for lo, hi in zip(breaks[:-1], breaks[1:])])
-    mud_section = np.clip(np.searchsorted(sec.starts, mud_x, side="right") - 1, 0, len(sec.lengths) - 1)
+    mud_section = sec.component_at(mud_x)
 
     m_q, I_q = sec.mass[section], sec.rotary_inertia[section]
     EA_q, GJ_q = sec.axial_stiffness[section], sec.torsional_stiffness[section]
@@ -231,7 +236,7 @@ def _contact_nodes(params, sec: StringSections, x: np.ndarray, section: np.ndarr
     md = element_nodes(contact_node_breaks(params, sec), sec.starts[-1], 1.0)
     mid = 0.5 * (md[:-1] + md[1:])
     _, tm = path.at(mid)
-    comp = np.clip(np.searchsorted(sec.starts, mid, side="right") - 1, 0, len(sec.lengths) - 1)
+    comp = sec.component_at(mid)
     weight = float(np.sum(sec.buoyed_weight[comp] * np.diff(md) * tm[:, 2]))
     return contact, weight
 
@@ -263,7 +268,7 @@ def well_steady_states(params, basis, omega, wob, bit, mud_laws):
     _, tan = path.at(md)
     ds = np.diff(md)
     mid = 0.5 * (md[:-1] + md[1:])
-    comp = np.clip(np.searchsorted(sec.starts, mid, side="right") - 1, 0, len(sec.lengths) - 1)
+    comp = sec.component_at(mid)
     t_avg = tan[:-1] + tan[1:]
     t_avg /= np.linalg.norm(t_avg, axis=1, keepdims=True)
     cos_avg = t_avg @ _DOWN
