@@ -154,7 +154,7 @@ def adaptive_against_fixed(t_end: float, repeats: int) -> None:
     from drillstring import DrillStringParams
     from drillstring.simulator import simulate
 
-    adaptive = DrillStringParams()
+    adaptive = DrillStringParams().replace(**{"simulation.integrator": "bs3_adaptive"})   # (an FMU's "auto" may differ)
     fixed = adaptive.replace(**{"simulation.integrator": "bs3"})
     cases = [("simulate(), output every 10 ms", lambda p: simulate(p, t_end))] + [
         (f"FMU path, communication step {dt * 1e3:g} ms", lambda p, dt=dt: fmu_path(p, t_end, dt)) for dt in (0.01, 0.05)]

@@ -174,6 +174,21 @@ def drillstring_fmu(tmp_path_factory) -> Path:
     return dest
 
 
+def stepped_run(params, t_end: float, dt: float, names=("bit_speed",)) -> dict:
+    """What an FMU's doSteps compute: a Simulator (the FMU's integrator, "auto" for a
+    stepped one) stepped by ``dt`` to ``t_end`` at its nominal inputs (bs3_adaptive ends a
+    step at each communication point); the outputs ``names`` at 0, dt, ... as arrays."""
+    import numpy as np
+    from drillstring.simulator import Simulator
+
+    sim = Simulator(params)
+    rows = [sim.outputs()]
+    for _ in range(int(round(t_end / dt))):
+        sim.step(dt)
+        rows.append(sim.outputs())
+    return {name: np.array([float(r[name]) for r in rows]) for name in names}
+
+
 def run_in_subprocess(code: str, tmp_path, timeout=900) -> dict:
     """Run ``code`` (which fills a dict ``out`` of arrays) in a fresh interpreter started
     in ``tmp_path`` (so that a Python FMU imports its bundled drillstring); returns ``out``."""

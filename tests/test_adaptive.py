@@ -14,12 +14,12 @@ from test_well_dynamics import WELL_A, _startup
 
 T_END = 60.0
 REFERENCE = {"simulation.integrator": "bs3", "simulation.time_step": 1e-4}   # the issue's 0.1 ms fixed step
-# the points, and how long their traces are compared point by point (s): at 45 rad/s and
-# 100 kN the stops are marginal (the first, at 2.1 s, holds the bit in the reference and lets
-# it turn back 0.38 rad/s for 0.1 s with the fixed 1 ms default as with bs3_adaptive: whether
-# the static limit includes the friction term is decided by the axial sliding chatter,
-# docs/model.md 'Adaptive steps'), so there the whole run is compared by period and severity
-POINTS = {"default": ({}, T_END), "45 rad/s 100 kN": ({"operating.omega": 45.0, "operating.wob": 100e3}, 2.0),
+# the points, and how long their traces are compared point by point (s): the whole run.  At
+# 45 rad/s and 100 kN the stops are marginal: the first, at 2.07 s, comes as the bit lifts off
+# the rock's friction (its axial velocity through zero) and the fixed 1 ms step passes the
+# stick band whole there (it turns back 0.38 rad/s for 0.1 s where the reference holds);
+# bs3_adaptive locates both switches (docs/model.md 'Adaptive steps')
+POINTS = {"default": ({}, T_END), "45 rad/s 100 kN": ({"operating.omega": 45.0, "operating.wob": 100e3}, T_END),
           "15 rad/s 60 kN": ({"operating.omega": 15.0, "operating.wob": 60e3}, T_END)}
 
 
@@ -45,8 +45,7 @@ def _compare(run, ref, pointwise=T_END, t_start=30.0):
 @pytest.mark.parametrize("point", list(POINTS))
 def test_stick_slip_matches_a_fine_fixed_step_reference(point):
     """60 s of stick-slip from rest, the bit speed compared point by point on the 10 ms output
-    grid (over the whole run but at the marginal point), the period and the severity over
-    its second half."""
+    grid, the period and the severity over its second half."""
     changes, pointwise = POINTS[point]
     p = DrillStringParams(**changes)
     assert p.simulation.integrator == "auto"      # simulate(): bs3_adaptive
@@ -136,12 +135,14 @@ def test_bad_tolerances_and_step_bounds_are_refused_by_name(changes, name):
         DrillStringParams(**changes)
 
 
-def test_auto_is_adaptive_in_simulate_and_fixed_for_a_stepped_simulator():
+def test_auto_is_adaptive_in_simulate_and_for_a_stepped_simulator():
+    """'auto' is bs3_adaptive everywhere: faster in simulate() and at an FMU's 10 ms
+    communication step (benchmarks/bench_kernel.py); the fixed step is chosen by name."""
     from drillstring.simulator import resolve_integrator
 
     p = DrillStringParams()
-    assert (resolve_integrator(p, "simulate"), resolve_integrator(p)) == ("bs3_adaptive", "bs3")
-    assert not Simulator(p).adaptive and Simulator(p, "bs3_adaptive").adaptive
+    assert (resolve_integrator(p, "simulate"), resolve_integrator(p)) == ("bs3_adaptive", "bs3_adaptive")
+    assert Simulator(p).adaptive and not Simulator(p, "bs3").adaptive
 
 
 def test_the_fixed_step_stays_selectable():
@@ -151,3 +152,56 @@ def test_the_fixed_step_stays_selectable():
     assert not np.array_equal(fixed.bit_speed, adaptive.bit_speed)
     assert np.abs(fixed.bit_speed - adaptive.bit_speed).max() < 0.05
     assert math.isfinite(fixed.bit_speed[-1])
+
+
+def _axially_held(sim, t_end=20.0):
+    """Step ``sim`` by 10 ms until the bit is on the rock inside the axial band."""
+    band = sim.params.friction.axial_stick_band
+    while sim.time < t_end:
+        sim.run_intervals(np.full(1, 0.01), np.zeros((2, len(kernel.INFO_FIELDS))))
+        info = sim.info
+        if info[kernel.I_DEPTH] > 0 and abs(info[kernel.I_BIT_VEL]) < 0.5 * band:
+            return info
+    raise AssertionError("no axial hold in the run")
+
+
+@pytest.mark.parametrize("integrator", ["bs3_adaptive", "bs3"])
+def test_inside_the_axial_band_the_friction_force_holds_the_bit_on_the_rock(integrator):
+    """Filippov's sliding motion of Eq. 3's H(u'): inside friction.axial_stick_band on the
+    rock, the friction force takes the share of sigma a l that gives the bit the
+    acceleration -u' / STICK_RELAXATION (found in a stick-slip run by both schemes), the
+    bit torque's friction term the same share (bit_rock_constants)."""
+    from drillstring.model import bit_rock_constants
+    from test_simulator import _fresh_rhs
+
+    p = DrillStringParams()
+    sim = Simulator(p, integrator)
+    _axially_held(sim)
+    dz, info = _fresh_rhs(sim)
+    m = sim.model
+    n = 1 + m.eta.shape[0] + m.psi.shape[0]
+    nx = m.eta.shape[0]
+    bit_acc = dz[n] + m.eta_bit @ dz[n + 1:n + 1 + nx]
+    assert bit_acc == pytest.approx(-info[kernel.I_BIT_VEL] / kernel.STICK_RELAXATION, rel=1e-9, abs=1e-12)
+    bit = bit_rock_constants(p)
+    share = (info[kernel.I_WOB] - bit.cut_force * info[kernel.I_DEPTH]) / bit.friction_force
+    assert 0.0 < share < 1.0
+    if not info[kernel.I_STUCK] and info[kernel.I_BIT_SPEED] > p.friction.stick_band:
+        from drillstring.laws import friction_coefficient
+        mu = friction_coefficient(info[kernel.I_BIT_SPEED], p.friction.mu_static, p.friction.mu_kinetic,
+                                  p.friction.c1, p.friction.c2)
+        expected = bit.cut_torque * info[kernel.I_DEPTH] + share * bit.friction_torque * mu
+        assert info[kernel.I_TOB] == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_axial_hold_leaves_the_linearisation_alone():
+    """The band is far below the penetration rate: steady drilling is outside it, so the
+    steady state is an equilibrium of the nonlinear right-hand side as before."""
+    from drillstring.model import steady_state
+    from test_simulator import _fresh_rhs
+
+    p = DrillStringParams(**{"simulation.bit_speed_perturbation": 0.0})
+    assert p.friction.axial_stick_band < 0.01 * steady_state(p).penetration_rate
+    sim = Simulator(p)
+    dz, info = _fresh_rhs(sim)
+    assert np.abs(dz).max() < 1e-9

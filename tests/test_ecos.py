@@ -259,7 +259,11 @@ def test_an_interrupted_ecos_run_leaves_nothing_in_the_temp_folder(loop_ssp, tmp
 
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
+    # Ctrl-C as in a terminal: an earlier test of the session may leave SIGINT ignored, which
+    # a child inherits (and Python then keeps)
     code = f"""
+import signal
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import rigsim
 rigsim.run_ssp({str(loop_ssp)!r}, 1000.0, 0.01, engine="ecos")   # 1e5 steps: about 25 s
 """

@@ -617,7 +617,7 @@ def test_operating_parameters_are_tunable_and_move_the_run(fmu_path, tmp_path):
 _BLOWUP = r'''
 r = {}
 s = new_slave("b")
-r["init"] = init(s, {"simulation.time_step": 0.02, "modes.n_axial": 30})
+r["init"] = init(s, {"simulation.time_step": 0.02, "modes.n_axial": 30, "simulation.integrator": "bs3"})
 statuses = []
 for i in range(20):
     statuses.append(status(s.doStep, 0.1 * i, 0.1))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from drillstring import DrillStringParams, simulate
-from rigsim_fmus import clean_env, drillstring_fmu, run_in_subprocess
+from rigsim_fmus import clean_env, drillstring_fmu, run_in_subprocess, stepped_run
 
 pytestmark = pytest.mark.fmu
 
@@ -60,13 +60,16 @@ def test_case_fmu_defaults_are_the_case(case_fmu):
 
 def test_case_fmu_runs_the_well_as_the_simulator_does(case_fmu, tmp_path):
     fmu = _run(case_fmu, tmp_path)
-    # the FMU's stepped Simulator runs the fixed bs3 ("auto"); simulate() too, explicitly
-    ref = simulate(DrillStringParams.from_toml(WELL_A).replace(**{"simulation.integrator": "bs3"}), 8.0,
-                   output_interval=0.05)
+    # the FMU's stepped Simulator ("auto": bs3_adaptive, a step ending at each 50 ms
+    # communication point) stepped the same way in Python; simulate() steps freely across them
+    case = DrillStringParams.from_toml(WELL_A)
+    ref = stepped_run(case, 8.0, 0.05, ("bit_speed", "measured_hook_load"))
     assert np.all(fmu["off_bottom"] == 1.0)                         # 5 m off bottom: hole 2505 m, bit 2500 m
-    np.testing.assert_allclose(fmu["bit_speed"], ref.bit_speed, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(fmu["measured_hook_load"], ref.measured_hook_load, rtol=1e-12)
-    assert ref.measured_hook_load[0] == pytest.approx(550912.3, abs=0.5)   # buoyed axial weight less the mud
+    np.testing.assert_allclose(fmu["bit_speed"], ref["bit_speed"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fmu["measured_hook_load"], ref["measured_hook_load"], rtol=1e-12)
+    assert ref["measured_hook_load"][0] == pytest.approx(550912.3, abs=0.5)   # buoyed axial weight less the mud
+    free = simulate(case, 8.0, output_interval=0.05)
+    assert np.abs(free.bit_speed - fmu["bit_speed"]).max() < 0.01  # within the error control's tolerance
     # the margin output: the chart's dominant root of the case at its operating point (on bottom)
     from drillstring_stability.margin import MarginMonitor
     expected = MarginMonitor(DrillStringParams.from_toml(WELL_A)).margin.growth_rate

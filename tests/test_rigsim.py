@@ -270,17 +270,26 @@ for n in {outputs!r}:
         scale = max(1.0, float(np.max(np.abs(res["f_" + n]))))
         np.testing.assert_allclose(res["m_" + n], res["f_" + n], rtol=0, atol=1e-12 * scale,
                                    err_msg=n)
-    # and the Python simulator (no FMI) gives the same bit speed
+    # and the Python simulator (no FMI) stepped as the FMU is gives the same bit speed (its
+    # "auto", bs3_adaptive, ends a step at each communication point); simulate() steps on
+    # across them and agrees within the error control's tolerance
     code = """
 from drillstring import DrillStringParams
-from drillstring.simulator import simulate
-s = simulate(DrillStringParams(**{"simulation.integrator": "bs3"}), 4.0, output_interval=0.01)  # the FMU's ("auto")
+from drillstring.simulator import Simulator, simulate
+sim = Simulator(DrillStringParams())
+speeds = [sim.outputs()["bit_speed"]]
+for _ in range(400):
+    sim.step(0.01)
+    speeds.append(sim.outputs()["bit_speed"])
+out["bit_speed"] = np.array(speeds)
+s = simulate(DrillStringParams(), 4.0, output_interval=0.01)
 out["time"] = s.time
-out["bit_speed"] = s.bit_speed
+out["free_bit_speed"] = s.bit_speed
 """
     sim = run_in_subprocess(code, tmp_path)
     np.testing.assert_allclose(sim["time"], res["time"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(res["m_bit_speed"], sim["bit_speed"], rtol=0, atol=1e-12 * 20)
+    assert np.abs(res["m_bit_speed"] - sim["free_bit_speed"]).max() < 0.01
     assert np.ptp(res["m_bit_speed"]) > 1.0  # a non-trivial trace (start-up from rest)
 
 

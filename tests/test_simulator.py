@@ -47,7 +47,8 @@ def test_odd_communication_steps_agree_within_integration_tolerance():
 
 
 def _run(time_step, t_end=4.0, changes=STICK_SLIP):
-    params = DrillStringParams(**{**changes, "simulation.time_step": time_step})
+    # the fixed step's convergence (the default "auto" is bs3_adaptive, whose time_step is its first step)
+    params = DrillStringParams(**{**changes, "simulation.time_step": time_step, "simulation.integrator": "bs3"})
     return simulate(params, t_end, output_interval=0.01)
 
 
@@ -223,8 +224,9 @@ def test_operating_point_change_mid_run_moves_the_implied_inputs():
 
 
 def test_an_unstable_internal_step_is_reported_as_a_blow_up():
-    # 30 axial modes (highest ~ 60 Hz) with a 20 ms RK4 step: outside RK4's stability region
-    sim = Simulator(DrillStringParams(**{"simulation.time_step": 0.02, "modes.n_axial": 30}))
+    # 30 axial modes (highest ~ 60 Hz) with a fixed 20 ms bs3 step: outside its stability region
+    sim = Simulator(DrillStringParams(**{"simulation.time_step": 0.02, "modes.n_axial": 30,
+                                         "simulation.integrator": "bs3"}))
     with pytest.raises(SimulationError, match="blew up"):
         for _ in range(50):
             sim.step(0.1)

@@ -288,7 +288,7 @@ out["bit_speed"] = r["drillstring.bit_speed"]
     assert last["drillstring::top_drive.mode[INT]"] == "1" and last["setpoints::speed_table_points[INT]"] == "1"
     # the CSV has 6 decimals (std::to_string)
     assert float(last["drillstring::bit_speed[REAL]"]) == pytest.approx(float(master["bit_speed"][-1]), abs=1e-6)
-    assert float(master["bit_speed"][-1]) == pytest.approx(8.699518, abs=1e-6)
+    assert float(master["bit_speed"][-1]) == pytest.approx(8.701552, abs=1e-6)   # (bs3_adaptive, 10 ms steps)
     # without --parameterSet Ecos applies no set: the FMUs' defaults, another rig
     (tmp_path / "without").mkdir()
     bare = _ecos_cli(ssp, tmp_path / "without")

@@ -20,26 +20,28 @@ its speed is its derivative, so the history IS the dense output, and the delay s
 Output samples inside a step are the right-hand side's info vector at the dense state
 (:func:`_sample`), so outputs on a grid do not depend on the steps taken.
 
-Switches located, not stepped over (the right-hand side jumps there): the Karnopp band
-|bit speed| < friction.stick_band (entering and leaving stick) and bit bounce (depth of
-cut through zero).  Not located: the sign of the bit's axial velocity, where the friction
-force H(u') (Eq. 3) switches: it is a sliding surface (the bit held axially on the rock
-by that force, the velocity chattering about zero; measured: a located switch every
-microsecond; resolved by the error control, thousands of rejected steps per second of
-it).  A step whose stages cross it is held to the fixed schemes' rule there: accepted at
-``simulation.sliding_time_step`` whatever its error estimate (the chatter about zero
-velocity is the fixed schemes' approximation of the sliding motion too).  The same step
-bounds the steps while the bit is off bottom near the rock (a bounce, a tag: depth of cut
-between -kernel.NEAR_ROCK_DEPTHS steady depths and 0): the history then stores the
-delayed hole bottom with a zero rate (the rock does not move), which the Hermite
-interpolation reproduces only between close samples (measured: 20 ms steps there lengthen
-the tagging chatter of tests/test_boundaries.py from 0.15 to 0.7 s).  When a step's ends differ in one of them, the switch is found on the
-step's dense output (Illinois regula falsi on the right-hand side at the dense state) and
-the step is redone to end just before it; the next step hops over it with a step of about
-EVENT_TIME_TOLERANCE (accepted without the error test: its error is that length times the
-jump of the right-hand side).  Inside the band the bit torque is the holding torque
-clipped to the static limit: continuous, so sticking and the start of slipping there need
-no event; nor does the wall contact of a well (a regularised Coulomb law, continuous).
+Switches located, not stepped over (the right-hand side jumps there): the torsional
+Karnopp band |bit speed| < friction.stick_band (entering and leaving stick), bit bounce
+(depth of cut through zero) and the axial Karnopp band |bit velocity| <
+friction.axial_stick_band, inside which the friction force of Eq. 3 holds the bit on the
+rock by the share Filippov's sliding motion needs (kernel._axial_hold; before it the
+force switched with the velocity's sign, a sliding surface that chattered: a located
+switch every microsecond).  A step that passes a band whole (the speed or velocity
+through zero with neither end inside the band, where H(w) of the cutting torque or H(u')
+jumps) is located at the zero (_flips).  When a step's ends differ in one of them, the
+switch is found on the step's dense output (Illinois regula falsi on the right-hand side
+at the dense state) and the step is redone to end just before it; the next step hops
+over it with a step of about EVENT_TIME_TOLERANCE (accepted without the error test: its
+error is that length times the jump of the right-hand side).  Inside the bands the laws
+are continuous (the holding torque, the holding share of the force, each clipped), so
+sticking and the start of slipping there need no event; nor does the wall contact of a
+well (a regularised Coulomb law, continuous).
+
+Off bottom near the rock (a bounce, a tag: depth of cut between -kernel.NEAR_ROCK_DEPTHS
+steady depths and 0) the steps are bounded by ``simulation.near_rock_time_step``: the
+history then stores the delayed hole bottom with a zero rate (the rock does not move),
+which the Hermite interpolation reproduces only between close samples (measured: 20 ms
+steps there lengthen the tagging chatter of tests/test_boundaries.py from 0.15 to 0.7 s).
 """
 from __future__ import annotations
 
@@ -48,7 +50,8 @@ import math
 from ._jit import njit
 from .delay_buffer import buffer_push_counted
 from .kernel import (I_BIT_ANGLE, I_BIT_SPEED, I_BIT_VEL, I_BOTTOM_POS, I_BOTTOM_VEL, I_DEPTH, I_STUCK,
-                     KEEP_BEFORE_CROSSING, N_INPUTS, S_ATOL, S_MAX_STEP, S_MIN_STEP, S_NEAR_ROCK, S_RTOL, S_SLIDE_STEP, S_STICK_BAND,
+                     KEEP_BEFORE_CROSSING, N_INPUTS, S_ATOL, S_AXIAL_BAND, S_MAX_STEP, S_MIN_STEP, S_NEAR_ROCK,
+                     S_NEAR_ROCK_STEP, S_RTOL, S_STICK_BAND,
                      STATUS_GROW, STATUS_OK, STICK_SAMPLE_INTERVAL, W_CARRY, W_CARRY_KEY, W_CTRL, W_DENSE,
                      W_INFO0, W_INFO1, imposed_top_speed, rhs)
 
@@ -62,9 +65,11 @@ C_H, C_T, C_CROSS, C_ACCEPTED, C_REJECTED, C_EVENTS, C_REDOS = range(7)
 SAFETY, GROW_MAX, SHRINK_MIN = 0.9, 5.0, 0.2
 #: a located switch is approached to within this time (s) and hopped over by a step this long
 EVENT_TIME_TOLERANCE = 1e-7
-MAX_EVENT_REDOS = 8          # redone steps (since the last step without a switch) before plain error control
+MAX_EVENT_REDOS = 16         # redone steps (since the last step without a switch) before plain error control
 MAX_LOCATE_ITERATIONS = 60
-N_SWITCHES = 2               # the Karnopp band, the contact (see _switch)
+# the switches (see _switch)
+SWITCH_STICK, SWITCH_CONTACT, SWITCH_AXIAL_BAND, SWITCH_STICK_SIGN, SWITCH_AXIAL_SIGN = range(5)
+N_SWITCHES = 5
 BLOWUP_LIMIT = 1e12
 # BS3 embedded error weights b - b* (Bogacki & Shampine 1989)
 E1, E2, E3, E4 = -5.0 / 72.0, 1.0 / 12.0, 1.0 / 9.0, -1.0 / 8.0
@@ -74,31 +79,26 @@ E1, E2, E3, E4 = -5.0 / 72.0, 1.0 / 12.0, 1.0 / 9.0, -1.0 / 8.0
 def _trial(z, th, t, h, w_top, u, m, times, values, meta, hint, info, work):
     """One BS3 step of size h from (t, z), k1 = work[0] = f(t, z): y1 in work[4], k4 =
     f(t + h, y1) in work[3], the end's info in ``info``.  Returns (status, scaled error
-    norm; inf for a non-finite or runaway y1, whether a stage crossed the axial sliding
-    surface: on bottom, the bit velocity's sign differs from the start's)."""
+    norm; inf for a non-finite or runaway y1)."""
     k1, k2, k3, k4, y1, scratch = work[0], work[1], work[2], work[3], work[4], work[5]
-    down = work[W_INFO0, I_BIT_VEL] > 0.0
     size = z.shape[0]
     for i in range(size):
         y1[i] = z[i] + 0.5 * h * k1[i]
     st = rhs(t + 0.5 * h, y1, th + 0.5 * h * w_top, u, m, times, values, meta, hint, k2, info, scratch)
     if st != 0:
-        return st, 0.0, False
-    crossed = info[I_DEPTH] > 0.0 and (info[I_BIT_VEL] > 0.0) != down
+        return st, 0.0
     for i in range(size):
         y1[i] = z[i] + 0.75 * h * k2[i]
     st = rhs(t + 0.75 * h, y1, th + 0.75 * h * w_top, u, m, times, values, meta, hint, k3, info, scratch)
     if st != 0:
-        return st, 0.0, False
-    crossed = crossed or (info[I_DEPTH] > 0.0 and (info[I_BIT_VEL] > 0.0) != down)
+        return st, 0.0
     for i in range(size):
         y1[i] = z[i] + h / 9.0 * (2.0 * k1[i] + 3.0 * k2[i] + 4.0 * k3[i])
         if not (abs(y1[i]) < BLOWUP_LIMIT):
-            return STATUS_OK, math.inf, False
+            return STATUS_OK, math.inf
     st = rhs(t + h, y1, th + h * w_top, u, m, times, values, meta, hint, k4, info, scratch)
     if st != 0:
-        return st, 0.0, False
-    crossed = crossed or (info[I_DEPTH] > 0.0 and (info[I_BIT_VEL] > 0.0) != down)
+        return st, 0.0
     sc = m.scalars
     rtol = sc[S_RTOL]
     atol = sc[S_ATOL]
@@ -108,7 +108,7 @@ def _trial(z, th, t, h, w_top, u, m, times, values, meta, hint, info, work):
         r = e / (atol + rtol * max(abs(z[i]), abs(y1[i])))
         if not (r <= err):     # NaN counts as a failure
             err = r
-    return STATUS_OK, err, crossed
+    return STATUS_OK, err
 
 
 @njit(_nrt=False)
@@ -135,21 +135,37 @@ def _sample(z, th, t, h, x, w_top, u, m, times, values, meta, hint, info, work):
 
 
 @njit(_nrt=False)
-def _switch(info, which, band):
-    """The switch functions, positive on one side: band - |bit speed| (the Karnopp band),
-    depth of cut (contact, Eq. 8)."""
-    if which == 0:
+def _switch(info, which, band, axial_band):
+    """The switch functions, positive on one side: band - |bit speed| (the torsional
+    Karnopp band), depth of cut (contact, Eq. 8), axial_band - |bit velocity| (the axial
+    Karnopp band of Eq. 3's H(u')), and the bit speed and velocity themselves (where a
+    step passes a band whole: the torque's H(w) of Eq. 6, the force's H(u'))."""
+    if which == SWITCH_STICK:
         return band - abs(info[I_BIT_SPEED])
-    return info[I_DEPTH]
+    if which == SWITCH_CONTACT:
+        return info[I_DEPTH]
+    if which == SWITCH_AXIAL_BAND:
+        return axial_band - abs(info[I_BIT_VEL])
+    if which == SWITCH_STICK_SIGN:
+        return info[I_BIT_SPEED]
+    return info[I_BIT_VEL]
 
 
 @njit(_nrt=False)
-def _flips(a, b, band):
-    """Bit mask of the switches whose side differs between the info vectors a and b."""
+def _flips(a, b, band, axial_band):
+    """Bit mask of the switches whose side differs between the info vectors a and b (a
+    sign of the bit speed or velocity only with neither end in its band: a step that
+    passed the band whole; inside the band the law is continuous across zero)."""
     mask = 0
-    for which in range(N_SWITCHES):
-        if (_switch(a, which, band) > 0.0) != (_switch(b, which, band) > 0.0):
+    for which in range(SWITCH_STICK_SIGN):
+        if (_switch(a, which, band, axial_band) > 0.0) != (_switch(b, which, band, axial_band) > 0.0):
             mask |= 1 << which
+    if ((a[I_BIT_SPEED] > 0.0) != (b[I_BIT_SPEED] > 0.0)
+            and abs(a[I_BIT_SPEED]) >= band and abs(b[I_BIT_SPEED]) >= band):
+        mask |= 1 << SWITCH_STICK_SIGN
+    if (a[I_DEPTH] > 0.0 and b[I_DEPTH] > 0.0 and (a[I_BIT_VEL] > 0.0) != (b[I_BIT_VEL] > 0.0)
+            and abs(a[I_BIT_VEL]) >= axial_band and abs(b[I_BIT_VEL]) >= axial_band):
+        mask |= 1 << SWITCH_AXIAL_SIGN
     return mask
 
 
@@ -158,10 +174,11 @@ def _locate(which, z, th, t, h, w_top, u, m, times, values, meta, hint, info, wo
     """Bracket [a, b] (fractions of the step) of switch ``which`` on the dense output,
     a on the start's side, b - a below EVENT_TIME_TOLERANCE / 4 (Illinois regula falsi)."""
     band = m.scalars[S_STICK_BAND]
+    axial_band = m.scalars[S_AXIAL_BAND]
     a = 0.0
     b = 1.0
-    ga = _switch(work[W_INFO0], which, band)
-    gb = _switch(work[W_INFO1], which, band)
+    ga = _switch(work[W_INFO0], which, band, axial_band)
+    gb = _switch(work[W_INFO1], which, band, axial_band)
     side = ga > 0.0
     last = 0
     for _ in range(MAX_LOCATE_ITERATIONS):
@@ -174,7 +191,7 @@ def _locate(which, z, th, t, h, w_top, u, m, times, values, meta, hint, info, wo
             x = 0.5 * (a + b)    # (no crossing in the history at that point: bisect instead)
             gx = 0.5 * (ga + gb)
         else:
-            gx = _switch(info, which, band)
+            gx = _switch(info, which, band, axial_band)
         if (gx > 0.0) == side:
             a, ga = x, gx
             if last == 1:
@@ -329,7 +346,8 @@ def advance_adaptive(z, theta, t0, t_stop, u, m, times, values, meta, hint, info
     lo = sc[S_MIN_STEP]
     hi = sc[S_MAX_STEP]
     band = sc[S_STICK_BAND]
-    slide = sc[S_SLIDE_STEP]
+    axial_band = sc[S_AXIAL_BAND]
+    near_rock_step = sc[S_NEAR_ROCK_STEP]
     w_top = imposed_top_speed(sc, u)
     t = t0
     k = k0
@@ -342,19 +360,19 @@ def advance_adaptive(z, theta, t0, t_stop, u, m, times, values, meta, hint, info
     while t < t_stop:
         h = _step_size(ctrl, t, t_stop, lo, hi)
         d0 = work[W_INFO0, I_DEPTH]
-        if d0 <= 0.0 and d0 > -sc[S_NEAR_ROCK] and h > slide:
-            h = min(slide, t_stop - t)      # off bottom near the rock (see the module doc)
+        if d0 <= 0.0 and d0 > -sc[S_NEAR_ROCK] and h > near_rock_step:
+            h = min(near_rock_step, t_stop - t)      # off bottom near the rock (see the module doc)
         if hop:
             h = min(ctrl[C_H], t_stop - t)
         th = theta[0]
-        st, err, crossed = _trial(z, th, t, h, w_top, u, m, times, values, meta, hint, info, work)
+        st, err = _trial(z, th, t, h, w_top, u, m, times, values, meta, hint, info, work)
         if st != STATUS_OK:
             _finish_call(z, theta, t, u, info, work)
             return st, k
         ctrl[C_CROSS] = work[5, 3]
         for i in range(info.shape[0]):
             work[W_INFO1, i] = info[i]
-        mask = 0 if hop else _flips(work[W_INFO0], work[W_INFO1], band)
+        mask = 0 if hop else _flips(work[W_INFO0], work[W_INFO1], band, axial_band)
         if mask != 0 and h > 2.0 * EVENT_TIME_TOLERANCE and ctrl[C_REDOS] < MAX_EVENT_REDOS and err < math.inf:
             # a switch inside the step: redo the step to end just before it, or hop over it
             a, b = _first_switch(mask, z, th, t, h, w_top, u, m, times, values, meta, hint, info, work)
@@ -368,13 +386,9 @@ def advance_adaptive(z, theta, t0, t_stop, u, m, times, values, meta, hint, info
                 hop = True
                 ctrl[C_EVENTS] += 1.0
             continue
-        sliding = crossed and err < math.inf
-        # (a step across the axial sliding surface: the fixed step's rule, up to _step_size's stretch)
-        if not hop and err > 1.0 and h > lo and not (sliding and h <= 1.1 * slide):
+        if not hop and err > 1.0 and h > lo:
             ctrl[C_REJECTED] += 1.0
             ctrl[C_H] = _controlled(h, err, lo, hi, False)
-            if sliding:
-                ctrl[C_H] = max(ctrl[C_H], slide)
             continue
         t_new = t_stop if h == t_stop - t else t + h
         push_now, push_prev = _pushes(t, t_new, h, m, times, meta, work)
@@ -406,8 +420,6 @@ def advance_adaptive(z, theta, t0, t_stop, u, m, times, values, meta, hint, info
             proposal = h_keep         # landed just before the switch: the next step finds it at its start
         else:
             proposal = _controlled(h, err, lo, hi, True)
-            if sliding:
-                proposal = slide      # while it slides (a longer step would cross and be rejected)
             if t == t_stop and h < ctrl[C_H]:
                 proposal = max(proposal, ctrl[C_H])   # cut to land on t_stop: keep the proposal
             ctrl[C_REDOS] = 0.0

@@ -21,7 +21,13 @@ Choices where the paper's switches are ill-posed taken literally (MODEL_NOTES):
 * stick: Karnopp band |w| < ``stick_band``: the bit torque is the one that holds the
   bit (plus a relaxation of the residual speed with time constant STICK_RELAXATION),
   clipped to the static limit (a^2 eps d / 2 + a^2 sigma gamma l mu_s / 2) H(d);
-* friction force sigma a l H(d) H(u') (Eq. 3) kept literally;
+* friction force sigma a l H(d) H(u') (Eq. 3) and the friction torque's H(u'): on the
+  sliding surface u' = 0 (the friction force holds the bit on the rock: without it the
+  bit falls onto the rock, with it it rises off) H(u') is Filippov's convex value, the
+  share of the friction force that holds the bit, found in an axial Karnopp band
+  |u'| < ``friction.axial_stick_band`` (:func:`_axial_hold`: d u'/dt = -u' /
+  STICK_RELAXATION there, the share clipped to [0, 1]); the same share weights the
+  friction torque (it is mu times that force's moment);
 * off bottom (d <= 0, bit bounce): no bit force or torque;
 * Herschel-Bulkley law regularised below ``mud.regularisation_speed`` (laws.hb_stress).
 """
@@ -55,10 +61,10 @@ KEEP_BEFORE_CROSSING = 1000
  S_SURFACE_TORQUE0, S_GJ_TOP, S_BIT_INERTIA_INV, S_TORQUE_MODE, S_BLOCK_MODE, S_TOP_DRIVE_INERTIA,
  S_LINE_STIFFNESS, S_LINE_DAMPING, S_HOOK_LOAD0, S_INTEGRATOR,
  S_CONTACT, S_CONTACT_VREG, S_CONTACT_VSTR, S_CONTACT_TENSION,
- S_RTOL, S_ATOL, S_MAX_STEP, S_MIN_STEP, S_SLIDE_STEP, S_NEAR_ROCK) = range(44)
-N_SCALARS = 44
+ S_RTOL, S_ATOL, S_MAX_STEP, S_MIN_STEP, S_NEAR_ROCK_STEP, S_NEAR_ROCK, S_AXIAL_BAND) = range(45)
+N_SCALARS = 45
 # bs3_adaptive: off bottom within this many steady depths of cut of the rock, the steps are
-# held to simulation.sliding_time_step (adaptive.py: the delayed bottom stored meanwhile)
+# held to simulation.near_rock_time_step (adaptive.py: the delayed bottom stored meanwhile)
 NEAR_ROCK_DEPTHS = 10.0
 
 # simulation.integrator, in S_INTEGRATOR
@@ -137,6 +143,7 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_FRICTION_TORQUE] = bit.friction_torque
     s[S_MU_S], s[S_MU_K], s[S_C1], s[S_C2] = f.mu_static, f.mu_kinetic, f.c1, f.c2
     s[S_STICK_BAND] = f.stick_band
+    s[S_AXIAL_BAND] = f.axial_stick_band
     s[S_TAU_Y], s[S_KF], s[S_NF] = mud.tau_y, mud.k_f, mud.n_f
     s[S_MUD_AXIAL] = 1.0 if mud.on_axial else 0.0
     s[S_MUD_TORSIONAL] = 1.0 if mud.on_torsional else 0.0
@@ -156,7 +163,7 @@ def pack_model(basis, steady, params) -> KernelModel:
     s[S_INTEGRATOR] = INTEGRATORS.get(sim.integrator, INTEGRATORS["bs3"])   # "auto": the Simulator decides
     s[S_RTOL], s[S_ATOL] = sim.relative_tolerance, sim.absolute_tolerance
     s[S_MAX_STEP], s[S_MIN_STEP] = sim.max_time_step, sim.min_time_step
-    s[S_SLIDE_STEP] = sim.sliding_time_step      # bs3_adaptive across the axial sliding surface (adaptive.py)
+    s[S_NEAR_ROCK_STEP] = sim.near_rock_time_step      # bs3_adaptive off bottom near the rock (adaptive.py)
     s[S_NEAR_ROCK] = NEAR_ROCK_DEPTHS * b.n_blades * steady.depth_of_cut    # in depth-of-cut units (Eq. 8)
     contact = basis.contact is not None and params.contact.on
     s[S_CONTACT] = 1.0 if contact else 0.0
@@ -311,6 +318,38 @@ def _torsional_node_moments(fs, nt, m):
         fs[i] += _row_dot(m.psi, i, dqv, nq)
 
 
+@njit(_nrt=False)
+def _axial_hold(z, dz, n, nx, bit_vel, mass, friction_force, m, scratch):
+    """Inside the axial band: the share of the friction force (Eq. 3's H(u'), Filippov)
+    that gives the bit the acceleration -u' / STICK_RELAXATION, clipped to [0, 1].  dz's
+    axial rows hold the accelerations with the full force; they are corrected in place
+    (the force enters x'' by -1/M and the modes by -eta(L) + (int eta + C2 r) / M through
+    x'', Eqs. 48-49: the bit acceleration is affine in the force).  Returns the share."""
+    gain = scratch[4 + nx:4 + 2 * nx]        # (the torsional rows, filled after this)
+    for i in range(nx):
+        g = m.int_eta_inertia[i]
+        for j in range(nx):
+            g += m.C2[i, j] * z[1 + j]
+        gain[i] = -m.eta_bit[i] + g / mass
+    bit_acc = dz[n]
+    slope = -1.0 / mass
+    for i in range(nx):
+        bit_acc += m.eta_bit[i] * dz[n + 1 + i]
+        for j in range(nx):
+            slope += m.eta_bit[i] * m.M1_inv[i, j] * gain[j]
+    # bit_acc + slope * (share - 1) F = -u' / t_relax
+    share = 1.0 + (-bit_vel / STICK_RELAXATION - bit_acc) / (slope * friction_force)
+    share = min(max(share, 0.0), 1.0)
+    change = (share - 1.0) * friction_force
+    dz[n] -= change / mass
+    for i in range(nx):
+        acc = 0.0
+        for j in range(nx):
+            acc += m.M1_inv[i, j] * gain[j]
+        dz[n + 1 + i] += change * acc
+    return share
+
+
 @njit(_nrt=False)   # no allocation inside: no reference counting of the ~30 arrays it reads
 def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code.
@@ -356,13 +395,13 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     tau = scratch[0]
     depth = sc[S_BLADES] * (bit_pos - scratch[1])               # Eqs. (8), (19)
     contact = depth > 0.0
-    moving_down = bit_vel > 0.0
+    # H(u') of Eq. (3): 1 moving down; in the axial band the holding share (_axial_hold, below)
+    held_axially = contact and abs(bit_vel) < sc[S_AXIAL_BAND]
+    friction_share = 1.0 if contact and (bit_vel > 0.0 or held_axially) else 0.0
     # bit force, Eqs. (3)-(4): cutting force kept in stick (MODEL_NOTES)
     wob = 0.0
     if contact:
-        wob = sc[S_CUT_FORCE] * depth
-        if moving_down:
-            wob += sc[S_FRICTION_FORCE]
+        wob = sc[S_CUT_FORCE] * depth + friction_share * sc[S_FRICTION_FORCE]
     # hoisting: the force the hook carries at the string top (hook_load input, or the
     # drill line as a spring-damper between the block and the string top)
     line_force = u[U_HOOK_LOAD]
@@ -428,6 +467,10 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
         for j in range(nx):
             acc += m.M1_inv[i, j] * fr[j]
         dz[n + 1 + i] = acc
+    if held_axially:
+        friction_share = _axial_hold(z, dz, n, nx, bit_vel, sc[S_MASS], sc[S_FRICTION_FORCE], m, scratch)
+        wob = sc[S_CUT_FORCE] * depth + friction_share * sc[S_FRICTION_FORCE]
+        xdd = dz[n]
     # torsional modes, Eq. (50)/(39) without the bit torque first (torque mode: the last
     # row is the top drive plus the rigid rotation, TorsionalBlock)
     fs = scratch[4 + nx:4 + nx + nt]
@@ -471,9 +514,7 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
         hold = sc[S_T0] + (free_acc + bit_speed / STICK_RELAXATION) / sc[S_BIT_INERTIA_INV]
         limit = 0.0
         if contact:
-            limit = sc[S_CUT_TORQUE] * depth
-            if moving_down:
-                limit += sc[S_FRICTION_TORQUE] * sc[S_MU_S]
+            limit = sc[S_CUT_TORQUE] * depth + friction_share * sc[S_FRICTION_TORQUE] * sc[S_MU_S]
         if abs(hold) <= limit:
             tob = hold
             stuck = True
@@ -482,9 +523,9 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
     elif contact:
         if bit_speed > 0.0:
             tob = sc[S_CUT_TORQUE] * depth
-        if moving_down:
-            tob += sc[S_FRICTION_TORQUE] * friction_coefficient(bit_speed, sc[S_MU_S], sc[S_MU_K],
-                                                                sc[S_C1], sc[S_C2])
+        if friction_share > 0.0:
+            tob += friction_share * sc[S_FRICTION_TORQUE] * friction_coefficient(bit_speed, sc[S_MU_S], sc[S_MU_K],
+                                                                                 sc[S_C1], sc[S_C2])
     for i in range(nt):
         fs[i] -= m.psi_bit[i] * (tob - sc[S_T0])
     for i in range(nt):

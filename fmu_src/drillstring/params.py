@@ -88,6 +88,13 @@ SCHEMA: tuple[Group, ...] = (
           "clipped to the static limit (nonlinear model only)",
           "assumed (numerical regularisation; far below Omega so the linearisation is exact)",
           **POS),
+        F("axial_stick_band", "m/s", 1e-4,
+          "Axial Karnopp band: for |bit velocity| below it, on bottom, the wear-flat friction force "
+          "(Eq. 3's H(u')) takes the share of its value that holds the bit on the rock, clipped to "
+          "[0, 1] (Filippov's sliding motion; the friction torque takes the same share; nonlinear "
+          "model only)",
+          "assumed (numerical regularisation, far below the penetration rate so the linearisation is "
+          "exact; docs/model.md 'Adaptive steps')", **POS),
     ),
     _group(
         "mud", "Herschel-Bulkley drilling mud (Eqs. 8-10)",
@@ -236,10 +243,10 @@ SCHEMA: tuple[Group, ...] = (
           "controlling the step, the bit's switches located and the outputs sampled from the dense "
           "output; 'bs3' the same third-order scheme at the fixed step time_step (three right-hand sides "
           "per step), 'rk4' classical fourth order at the fixed step (four); 'auto': bs3_adaptive for "
-          "simulate() (severity maps, sweeps), bs3 for a stepped Simulator (the FMU: simulator.AUTO_INTEGRATOR)",
-          "measured (docs/model.md 'Adaptive steps'): bs3_adaptive at the defaults is within the fixed "
-          "1 ms bs3's distance of a 0.1 ms reference (closer at two of three points) and 2.4 times faster "
-          "in simulate(), 2.3 times at an FMU's 10 ms communication step; bs3 at 1 ms keeps the bit speed "
+          "simulate() (severity maps, sweeps) and for a stepped Simulator (the FMU: simulator.AUTO_INTEGRATOR)",
+          "measured (docs/model.md 'Adaptive steps'): bs3_adaptive at the defaults is closer to a 0.1 ms "
+          "reference than the fixed 1 ms bs3 at the issue's three points and about 3 times faster in "
+          "simulate() and at an FMU's 10 ms communication step; bs3 at 1 ms keeps the bit speed "
           "within 0.03 rad/s of a 0.25 ms rk4 reference over 20 s (rk4: 0.02) at 3/4 of rk4's cost",
           kind=str, choices=("auto", "bs3_adaptive", "bs3", "rk4")),
         F("relative_tolerance", "1", 1e-4,
@@ -253,10 +260,10 @@ SCHEMA: tuple[Group, ...] = (
           low=1e-12, high=1.0),
         F("max_time_step", "s", 0.02, "Longest step of bs3_adaptive",
           "convergence study (docs/model.md 'Adaptive steps')", low=1e-5, high=0.1),
-        F("sliding_time_step", "s", 0.5e-3,
-          "Step of bs3_adaptive across the axial sliding surface (on bottom, the bit velocity's sign, "
-          "where the friction force H(u') of Eq. 3 switches and the velocity chatters about zero): "
-          "accepted there whatever its error estimate, as the fixed schemes accept theirs",
+        F("near_rock_time_step", "s", 0.5e-3,
+          "Longest step of bs3_adaptive while the bit is off bottom within 10 steady depths of cut of "
+          "the rock (a tag, a bounce: the history stores the delayed hole bottom with a zero rate, "
+          "which its Hermite interpolation follows only between close samples)",
           "convergence study (docs/model.md 'Adaptive steps')", low=1e-6, high=0.02),
         F("min_time_step", "s", 1e-6,
           "Shortest step of bs3_adaptive's controller (a step this short is accepted whatever its error; "

@@ -47,13 +47,12 @@ __all__ = ["Simulator", "SimulationError", "SimulationResult", "simulate", "MAX_
 
 MAX_BUFFER_GROWTH = 16
 
-# simulation.integrator = "auto" (the default): simulate() (and the severity maps and sweeps
-# that call it) samples its output grid from bs3_adaptive's dense output; a Simulator stepped
-# by a master (the FMU) keeps the fixed bs3, whose trajectory does not depend on the
-# communication step and which the rig's pinned numbers and the FMU-equals-simulator
-# contracts are written for (bs3_adaptive measured 2.3 times faster there too: docs/model.md
-# 'Adaptive steps'; pass it explicitly, or change "stepped" here once those are re-pinned)
-AUTO_INTEGRATOR = {"simulate": "bs3_adaptive", "stepped": "bs3"}
+# simulation.integrator = "auto" (the default): bs3_adaptive for simulate() (and the severity
+# maps and sweeps that call it: the output grid sampled from the dense output) and for a
+# Simulator stepped by a master (the FMU: a step ends at each communication point, so its
+# trajectory depends on the communication step within the error control's tolerance);
+# measured faster in both (docs/model.md 'Adaptive steps', benchmarks/bench_kernel.py)
+AUTO_INTEGRATOR = {"simulate": "bs3_adaptive", "stepped": "bs3_adaptive"}
 
 
 def resolve_integrator(params, use: str = "stepped") -> str:
