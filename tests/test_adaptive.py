@@ -205,3 +205,30 @@ def test_the_axial_hold_leaves_the_linearisation_alone():
     sim = Simulator(p)
     dz, info = _fresh_rhs(sim)
     assert np.abs(dz).max() < 1e-9
+
+
+@pytest.mark.parametrize("changes", [{}, {"operating.omega": 45.0, "operating.wob": 100e3},
+                                     {"top_drive.mode": "torque", "simulation.bit_speed_perturbation": -0.5}])
+def test_an_output_sample_skips_the_derivative_and_gives_the_same_info(changes):
+    """kernel.rhs(..., outputs_only=True) (the dense-output samples): bitwise the info of the
+    full right-hand side, through slip, stick, the axial hold and in torque mode (where it
+    computes the derivative anyway), at the states of a run and beside them."""
+    p = DrillStringParams(**changes)
+    sim = Simulator(p, "bs3_adaptive")
+    skipped = 0
+    for _ in range(300):
+        sim.run_intervals(np.full(1, 0.01), np.zeros((2, len(kernel.INFO_FIELDS))))
+        for scale in (1.0, 1.001):
+            z = sim.z * scale
+            results = []
+            for outputs_only in (False, True):
+                dz = np.full_like(z, np.nan)
+                info = np.zeros_like(sim._info)
+                status = kernel.rhs(sim.time, z, sim.theta[0], sim._u, sim.model, sim.times, sim.values, sim.meta,
+                                    sim.hint.copy(), dz, info, np.zeros(sim._work.shape[1]), outputs_only)
+                results.append((status, info, np.isnan(dz[:-1]).all()))
+            (s_full, full, _), (s_out, out, was_skipped) = results
+            assert s_full == s_out == 0
+            np.testing.assert_array_equal(out, full)
+            skipped += was_skipped
+    assert skipped > 100 if changes.get("top_drive.mode") != "torque" else skipped == 0

@@ -128,10 +128,11 @@ def _dense(z, work, h, x, out):
 @njit(_nrt=False)
 def _sample(z, th, t, h, x, w_top, u, m, times, values, meta, hint, info, work):
     """The right-hand side's info vector at the dense state t + x h (into ``info``; k2 is
-    the scratch derivative: the step's stages are no longer needed)."""
+    the scratch derivative: the step's stages are no longer needed; outputs_only: outside
+    the bands the derivative is not computed, the info is the same)."""
     dense = work[W_DENSE]
     _dense(z, work, h, x, dense)
-    return rhs(t + x * h, dense, th + x * h * w_top, u, m, times, values, meta, hint, work[1], info, work[5])
+    return rhs(t + x * h, dense, th + x * h * w_top, u, m, times, values, meta, hint, work[1], info, work[5], True)
 
 
 @njit(_nrt=False)

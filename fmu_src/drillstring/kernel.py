@@ -351,13 +351,16 @@ def _axial_hold(z, dz, n, nx, bit_vel, mass, friction_force, m, scratch):
 
 
 @njit(_nrt=False)   # no allocation inside: no reference counting of the ~30 arrays it reads
-def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
+def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch, outputs_only=False):
     """Nonlinear right-hand side dz/dt at time t; fills ``info``; returns a status code.
 
     ``z = [x, r, s, x', r', s', e]``: s holds the top angle theta as its last entry in
     torque mode (:func:`drillstring.model.torsional_block`), e is the drill line's
     stretch (block_velocity mode; constant otherwise).  ``theta_top`` is the imposed top
-    angle (speed mode), ``u`` the inputs (U_* order).
+    angle (speed mode), ``u`` the inputs (U_* order).  ``outputs_only`` (an output sample of
+    bs3_adaptive's dense output): where the info vector needs no derivative (speed mode, the
+    bit outside both Karnopp bands) the modal sections are skipped and ``dz`` is left
+    unset but for its last entry; the info is the same to the bit.
 
     One function on purpose: it is the hot loop (three or four calls per step), and splitting
     it into helper functions (bit kinematics, bit force and torque, modal forces) measured
@@ -410,101 +413,105 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
         stretch_rate = top_vel - u[U_BLOCK_VELOCITY]
         line_force = sc[S_LINE_STIFFNESS] * z[2 * n] + sc[S_LINE_DAMPING] * stretch_rate
     dz[2 * n] = stretch_rate
-    # rigid body, Eq. (48) (mud: steady value held unless mud.on_rigid_body)
-    ur_d = v0 + xd
-    # wall contact along a well case's string (issue 13 point 3, drillstring.well_model):
-    # node speeds (axial in node_work, angular in node_speed_work), the tension and the
-    # normal force, the regularised Coulomb friction on the sliding velocity (laws.wall_friction)
-    wall = sc[S_CONTACT] > 0.0
-    contact_axial = 0.0
-    if wall:
-        contact_axial = _wall_contact(z, n, nx, nt, ur_d, top_w, m)
-    mud_rigid = sc[S_MUD_FORCE]
-    if sc[S_MUD_RIGID] > 0.0:
-        mud_rigid = 0.0
-        for q in range(m.w_nodes.shape[0]):
-            vq = ur_d
-            for j in range(nx):
-                vq += m.eta[j, q] * z[n + 1 + j]
-            mud_rigid += m.w_nodes[q] * m.perimeter[q] * hb_stress(vq * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF],
-                                                                 sc[S_NF], m.rate_reg[q])
-    xdd = (sc[S_GRAVITY_FORCE] - line_force - wob - mud_rigid - contact_axial) / sc[S_MASS]
-    dz[0] = xd
-    dz[n] = xdd
-    # axial modes, Eq. (49)/(38): generalised force, with the hook-load change at the top
-    # (virtual work of -H at x = 0; H0 is balanced by the steady strain U_s')
-    fr = scratch[4:4 + nx]
-    for i in range(nx):
-        acc = -m.eta_bit[i] * (wob - sc[S_W0]) - m.eta_top[i] * (line_force - sc[S_HOOK_LOAD0])
-        acc += (v0 * v0 - ur_d * ur_d) * m.int_eta_curvature[i] - xdd * m.int_eta_inertia[i]
-        for j in range(nx):
-            acc -= (m.C1[i, j] + 2.0 * ur_d * m.C2[i, j]) * z[n + 1 + j]
-            acc -= (m.K1[i, j] + ur_d * ur_d * m.K2[i, j] + xdd * m.C2[i, j]) * z[1 + j]
-        fr[i] = acc
-    if wall:
-        _axial_node_forces(fr, nx, m)        # mud (if on) and contact, the contact's node speeds
-    elif sc[S_MUD_AXIAL] > 0.0:
-        # node forces first, then the projections (a register sum per mode, not a chain
-        # of stores through the modal force array)
-        nq = m.w_nodes.shape[0]
-        dqv = m.node_work
-        # node speeds mode by mode (contiguous rows: vectorised; per node the same sum order)
-        for q in range(nq):
-            dqv[q] = ur_d
-        for j in range(nx):
-            zj = z[n + 1 + j]
-            for q in range(nq):
-                dqv[q] += m.eta[j, q] * zj
-        for q in range(nq):
-            drag = m.perimeter[q] * hb_stress(dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF],
-                                              m.rate_reg[q])
-            dqv[q] = m.w_nodes[q] * (m.axial_mud_ref[q] - drag)
-        for i in range(nx):
-            fr[i] += _row_dot(m.eta, i, dqv, nq)
-    for i in range(nx):
-        dz[1 + i] = z[n + 1 + i]
-        acc = 0.0
-        for j in range(nx):
-            acc += m.M1_inv[i, j] * fr[j]
-        dz[n + 1 + i] = acc
-    if held_axially:
-        friction_share = _axial_hold(z, dz, n, nx, bit_vel, sc[S_MASS], sc[S_FRICTION_FORCE], m, scratch)
-        wob = sc[S_CUT_FORCE] * depth + friction_share * sc[S_FRICTION_FORCE]
-        xdd = dz[n]
-    # torsional modes, Eq. (50)/(39) without the bit torque first (torque mode: the last
-    # row is the top drive plus the rigid rotation, TorsionalBlock)
+    # an output sample (outputs_only: adaptive._sample) outside both bands in speed mode needs
+    # no derivative: the bit torque is the slipping law's, the surface torque the state's
+    band = sc[S_STICK_BAND]
+    derivative = not (outputs_only and not held_axially and not torque_mode and abs(bit_speed) >= band)
     fs = scratch[4 + nx:4 + nx + nt]
-    for i in range(nt):
-        acc = (v0 * v0 - ur_d * ur_d) * m.int_psi_curvature[i] - xdd * m.int_psi_inertia[i]
-        for j in range(nt):
-            acc -= (m.C3[i, j] + 2.0 * ur_d * m.C4[i, j]) * z[n + 1 + nx + j]
-            acc -= (m.K4[i, j] + ur_d * ur_d * m.K5[i, j] + xdd * m.C4[i, j]) * z[1 + nx + j]
-        fs[i] = acc
-    if torque_mode:
-        # J_td theta'' = T_motor - T_surface; the steady motor torque is the steady surface torque
-        fs[nt - 1] += u[U_TOP_DRIVE_TORQUE] - sc[S_SURFACE_TORQUE0]
-    if wall:
-        _torsional_node_moments(fs, nt, m)   # mud (if on) and contact
-    elif sc[S_MUD_TORSIONAL] > 0.0:
-        nq = m.w_nodes.shape[0]
-        dqv = m.node_work
-        for q in range(nq):
-            dqv[q] = top_w
-        for j in range(nt):
-            zj = z[n + 1 + nx + j]
+    if derivative:
+        # rigid body, Eq. (48) (mud: steady value held unless mud.on_rigid_body)
+        ur_d = v0 + xd
+        # wall contact along a well case's string (issue 13 point 3, drillstring.well_model):
+        # node speeds (axial in node_work, angular in node_speed_work), the tension and the
+        # normal force, the regularised Coulomb friction on the sliding velocity (laws.wall_friction)
+        wall = sc[S_CONTACT] > 0.0
+        contact_axial = 0.0
+        if wall:
+            contact_axial = _wall_contact(z, n, nx, nt, ur_d, top_w, m)
+        mud_rigid = sc[S_MUD_FORCE]
+        if sc[S_MUD_RIGID] > 0.0:
+            mud_rigid = 0.0
+            for q in range(m.w_nodes.shape[0]):
+                vq = ur_d
+                for j in range(nx):
+                    vq += m.eta[j, q] * z[n + 1 + j]
+                mud_rigid += m.w_nodes[q] * m.perimeter[q] * hb_stress(vq * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF],
+                                                                     sc[S_NF], m.rate_reg[q])
+        xdd = (sc[S_GRAVITY_FORCE] - line_force - wob - mud_rigid - contact_axial) / sc[S_MASS]
+        dz[0] = xd
+        dz[n] = xdd
+        # axial modes, Eq. (49)/(38): generalised force, with the hook-load change at the top
+        # (virtual work of -H at x = 0; H0 is balanced by the steady strain U_s')
+        fr = scratch[4:4 + nx]
+        for i in range(nx):
+            acc = -m.eta_bit[i] * (wob - sc[S_W0]) - m.eta_top[i] * (line_force - sc[S_HOOK_LOAD0])
+            acc += (v0 * v0 - ur_d * ur_d) * m.int_eta_curvature[i] - xdd * m.int_eta_inertia[i]
+            for j in range(nx):
+                acc -= (m.C1[i, j] + 2.0 * ur_d * m.C2[i, j]) * z[n + 1 + j]
+                acc -= (m.K1[i, j] + ur_d * ur_d * m.K2[i, j] + xdd * m.C2[i, j]) * z[1 + j]
+            fr[i] = acc
+        if wall:
+            _axial_node_forces(fr, nx, m)        # mud (if on) and contact, the contact's node speeds
+        elif sc[S_MUD_AXIAL] > 0.0:
+            # node forces first, then the projections (a register sum per mode, not a chain
+            # of stores through the modal force array)
+            nq = m.w_nodes.shape[0]
+            dqv = m.node_work
+            # node speeds mode by mode (contiguous rows: vectorised; per node the same sum order)
             for q in range(nq):
-                dqv[q] += m.psi[j, q] * zj
-        for q in range(nq):
-            rd = m.radius[q]
-            torque = rd * m.perimeter[q] * hb_stress(rd * dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF],
-                                                    m.rate_reg[q])
-            dqv[q] = m.w_nodes[q] * (m.torsional_mud_ref[q] - torque)
+                dqv[q] = ur_d
+            for j in range(nx):
+                zj = z[n + 1 + j]
+                for q in range(nq):
+                    dqv[q] += m.eta[j, q] * zj
+            for q in range(nq):
+                drag = m.perimeter[q] * hb_stress(dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF],
+                                                  m.rate_reg[q])
+                dqv[q] = m.w_nodes[q] * (m.axial_mud_ref[q] - drag)
+            for i in range(nx):
+                fr[i] += _row_dot(m.eta, i, dqv, nq)
+        for i in range(nx):
+            dz[1 + i] = z[n + 1 + i]
+            acc = 0.0
+            for j in range(nx):
+                acc += m.M1_inv[i, j] * fr[j]
+            dz[n + 1 + i] = acc
+        if held_axially:
+            friction_share = _axial_hold(z, dz, n, nx, bit_vel, sc[S_MASS], sc[S_FRICTION_FORCE], m, scratch)
+            wob = sc[S_CUT_FORCE] * depth + friction_share * sc[S_FRICTION_FORCE]
+            xdd = dz[n]
+        # torsional modes, Eq. (50)/(39) without the bit torque first (torque mode: the last
+        # row is the top drive plus the rigid rotation, TorsionalBlock)
         for i in range(nt):
-            fs[i] += _row_dot(m.psi, i, dqv, nq)
+            acc = (v0 * v0 - ur_d * ur_d) * m.int_psi_curvature[i] - xdd * m.int_psi_inertia[i]
+            for j in range(nt):
+                acc -= (m.C3[i, j] + 2.0 * ur_d * m.C4[i, j]) * z[n + 1 + nx + j]
+                acc -= (m.K4[i, j] + ur_d * ur_d * m.K5[i, j] + xdd * m.C4[i, j]) * z[1 + nx + j]
+            fs[i] = acc
+        if torque_mode:
+            # J_td theta'' = T_motor - T_surface; the steady motor torque is the steady surface torque
+            fs[nt - 1] += u[U_TOP_DRIVE_TORQUE] - sc[S_SURFACE_TORQUE0]
+        if wall:
+            _torsional_node_moments(fs, nt, m)   # mud (if on) and contact
+        elif sc[S_MUD_TORSIONAL] > 0.0:
+            nq = m.w_nodes.shape[0]
+            dqv = m.node_work
+            for q in range(nq):
+                dqv[q] = top_w
+            for j in range(nt):
+                zj = z[n + 1 + nx + j]
+                for q in range(nq):
+                    dqv[q] += m.psi[j, q] * zj
+            for q in range(nq):
+                rd = m.radius[q]
+                torque = rd * m.perimeter[q] * hb_stress(rd * dqv[q] * m.inv_gap[q], sc[S_TAU_Y], sc[S_KF], sc[S_NF],
+                                                        m.rate_reg[q])
+                dqv[q] = m.w_nodes[q] * (m.torsional_mud_ref[q] - torque)
+            for i in range(nt):
+                fs[i] += _row_dot(m.psi, i, dqv, nq)
     # bit torque, Eqs. (5)-(6) with the stick band (Karnopp)
     stuck = False
     tob = 0.0
-    band = sc[S_STICK_BAND]
     if abs(bit_speed) < band:
         # torque that holds the bit: psi(L).M2^-1 (fs - psi(L) (T - T0)) = -w_b / t_relax
         free_acc = 0.0
@@ -526,14 +533,15 @@ def rhs(t, z, theta_top, u, m, times, values, meta, hint, dz, info, scratch):
         if friction_share > 0.0:
             tob += friction_share * sc[S_FRICTION_TORQUE] * friction_coefficient(bit_speed, sc[S_MU_S], sc[S_MU_K],
                                                                                  sc[S_C1], sc[S_C2])
-    for i in range(nt):
-        fs[i] -= m.psi_bit[i] * (tob - sc[S_T0])
-    for i in range(nt):
-        dz[1 + nx + i] = z[n + 1 + nx + i]
-        acc = 0.0
-        for j in range(nt):
-            acc += m.M2_inv[i, j] * fs[j]
-        dz[n + 1 + nx + i] = acc
+    if derivative:
+        for i in range(nt):
+            fs[i] -= m.psi_bit[i] * (tob - sc[S_T0])
+        for i in range(nt):
+            dz[1 + nx + i] = z[n + 1 + nx + i]
+            acc = 0.0
+            for j in range(nt):
+                acc += m.M2_inv[i, j] * fs[j]
+            dz[n + 1 + nx + i] = acc
     if torque_mode:
         # the torque the string applies to the rotor (a torque sub between them measures it)
         top_speed = z[2 * n - 1]
