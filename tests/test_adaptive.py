@@ -232,3 +232,28 @@ def test_an_output_sample_skips_the_derivative_and_gives_the_same_info(changes):
             np.testing.assert_array_equal(out, full)
             skipped += was_skipped
     assert skipped > 100 if changes.get("top_drive.mode") != "torque" else skipped == 0
+
+
+def test_no_step_passes_the_stick_band_whole():
+    """At the marginal point (45 rad/s, 100 kN) the bit's speed falls fast through the stick
+    band as the friction force lets go; a step that jumped from one side of zero to the
+    other outside the band would skip the stick (the fixed 1 ms step does, at 2.07 s).  In
+    the history of bs3_adaptive's accepted steps no two consecutive samples do (held by
+    the redo budget MAX_EVENT_REDOS = 16 for the three switches there and by the sign
+    switch SWITCH_STICK_SIGN: the test fails without both)."""
+    p = DrillStringParams(**{"operating.omega": 45.0, "operating.wob": 100e3})
+    sim = Simulator(p, "bs3_adaptive")
+    sim.run_intervals(np.full(300, 0.01), np.zeros((301, len(kernel.INFO_FIELDS))))
+    h = sim.get_state()
+    n = h["buffer_meta"][1]
+    order = np.argsort(h["buffer_times"][:n])
+    times = h["buffer_times"][:n][order]
+    speed = h["buffer_values"][:n][order, 1]
+    keep = times >= 0.0
+    times, speed = times[keep], speed[keep]
+    band = p.friction.stick_band
+    passed = (np.sign(speed[:-1]) != np.sign(speed[1:])) & (np.abs(speed[:-1]) >= band) & (np.abs(speed[1:]) >= band)
+    assert (speed < 0.5 * band).any()                # the bit does stop in these 3 s
+    assert not passed.any(), times[:-1][passed]
+    run = simulate(p, 3.0)
+    assert run.stuck[(run.time > 2.07) & (run.time < 2.2)].all()     # held, as the 0.1 ms reference
