@@ -12,6 +12,7 @@ import sys
 import time
 
 from fmpy import read_model_description, simulate_fmu
+from rigsim.structure import choice_codes
 
 
 def main(fmu: str = "drillstring.fmu", repeats: int = 3):
@@ -26,7 +27,7 @@ def main(fmu: str = "drillstring.fmu", repeats: int = 3):
 
     # the default ("auto": bs3_adaptive) beside the fixed 1 ms bs3 (the default before issue 14),
     # alternating; simulation.integrator is an Integer code (docs/fmu.md)
-    codes = _integrator_codes(md)
+    codes = next((choice_codes(v.description) for v in md.modelVariables if v.name == "simulation.integrator"), {})
     fmu_times, fixed_times = [], []
     for k in range(repeats + 1):
         t0 = time.perf_counter()
@@ -62,15 +63,6 @@ def main(fmu: str = "drillstring.fmu", repeats: int = 3):
         fixed_best = min(fixed_times)
         print(f"FMU with the fixed 1 ms bs3 (simulation.integrator = {codes['bs3']}): {span / fixed_best:6.1f} "
               f"simulated s per wall s; the default is {fixed_best / fmu_best:.2f} x as fast")
-
-
-def _integrator_codes(md) -> dict:
-    """{scheme name: Integer code} from the description of simulation.integrator ('codes: 0 = auto, ...')."""
-    for v in md.modelVariables:
-        if v.name == "simulation.integrator" and v.description and "codes:" in v.description:
-            text = v.description.split("codes:")[1].rstrip(")")
-            return {part.split("=")[1].strip(): int(part.split("=")[0]) for part in text.split(",")}
-    return {}
 
 
 if __name__ == "__main__":

@@ -89,6 +89,14 @@ def test_a_do_step_ends_on_its_communication_point_after_several_steps():
     assert np.abs(np.array(speeds) - run.bit_speed[1:]).max() < 0.05
 
 
+def _history_bit_speed(sim):
+    """The delay history's sample times and bit speeds (the accepted step ends), in time order."""
+    h = sim.get_state()
+    n = h["buffer_meta"][1]
+    order = np.argsort(h["buffer_times"][:n])
+    return h["buffer_times"][:n][order], h["buffer_values"][:n][order, 1]
+
+
 def test_entering_and_leaving_stick_are_located():
     """The steps end at the Karnopp band's edges: where consecutive history samples lie on
     both sides of |bit speed| = stick_band, one of them is on the edge."""
@@ -96,11 +104,8 @@ def test_entering_and_leaving_stick_are_located():
     sim = Simulator(p, "bs3_adaptive")
     sim.run_intervals(np.full(1000, 0.01), np.zeros((1001, len(kernel.INFO_FIELDS))))
     assert sim._work[kernel.W_CTRL, C_EVENTS] >= 2
-    h = sim.get_state()
-    n = h["buffer_meta"][1]
-    order = np.argsort(h["buffer_times"][:n])
-    times = h["buffer_times"][:n][order]
-    speed = np.abs(h["buffer_values"][:n][order, 1])
+    times, speed = _history_bit_speed(sim)
+    speed = np.abs(speed)
     band = p.friction.stick_band
     inside = speed < band
     edges = np.nonzero((inside[:-1] != inside[1:]) & (times[:-1] >= 0.0))[0]   # (t = 0: the bit put at rest)
@@ -244,11 +249,7 @@ def test_no_step_passes_the_stick_band_whole():
     p = DrillStringParams(**{"operating.omega": 45.0, "operating.wob": 100e3})
     sim = Simulator(p, "bs3_adaptive")
     sim.run_intervals(np.full(300, 0.01), np.zeros((301, len(kernel.INFO_FIELDS))))
-    h = sim.get_state()
-    n = h["buffer_meta"][1]
-    order = np.argsort(h["buffer_times"][:n])
-    times = h["buffer_times"][:n][order]
-    speed = h["buffer_values"][:n][order, 1]
+    times, speed = _history_bit_speed(sim)
     keep = times >= 0.0
     times, speed = times[keep], speed[keep]
     band = p.friction.stick_band

@@ -16,7 +16,7 @@ import rigsim
 from rigsim import CoSimulationError, GaussSeidel, SystemStructureError, run_ssp
 from rigsim.master import Master
 from rigsim.ssp_writer import SspWriter
-from rigsim_fmus import build_lag, drillstring_fmu, lag_reference, run_in_subprocess
+from rigsim_fmus import build_lag, drillstring_fmu, lag_reference, run_in_subprocess, stepped_run
 
 H = 0.01
 A = dict(k=0.8, tau=0.05, y0=1.0, src="b")
@@ -273,23 +273,14 @@ for n in {outputs!r}:
     # and the Python simulator (no FMI) stepped as the FMU is gives the same bit speed (its
     # "auto", bs3_adaptive, ends a step at each communication point); simulate() steps on
     # across them and agrees within the error control's tolerance
-    code = """
-from drillstring import DrillStringParams
-from drillstring.simulator import Simulator, simulate
-sim = Simulator(DrillStringParams())
-speeds = [sim.outputs()["bit_speed"]]
-for _ in range(400):
-    sim.step(0.01)
-    speeds.append(sim.outputs()["bit_speed"])
-out["bit_speed"] = np.array(speeds)
-s = simulate(DrillStringParams(), 4.0, output_interval=0.01)
-out["time"] = s.time
-out["free_bit_speed"] = s.bit_speed
-"""
-    sim = run_in_subprocess(code, tmp_path)
-    np.testing.assert_allclose(sim["time"], res["time"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(res["m_bit_speed"], sim["bit_speed"], rtol=0, atol=1e-12 * 20)
-    assert np.abs(res["m_bit_speed"] - sim["free_bit_speed"]).max() < 0.01
+    from drillstring import DrillStringParams
+    from drillstring.simulator import simulate
+
+    stepped = stepped_run(DrillStringParams(), 4.0, 0.01)
+    free = simulate(DrillStringParams(), 4.0, output_interval=0.01)
+    np.testing.assert_allclose(free.time, res["time"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["m_bit_speed"], stepped["bit_speed"], rtol=0, atol=1e-12 * 20)
+    assert np.abs(res["m_bit_speed"] - free.bit_speed).max() < 0.01
     assert np.ptp(res["m_bit_speed"]) > 1.0  # a non-trivial trace (start-up from rest)
 
 

@@ -161,13 +161,17 @@ def _flips(a, b, band, axial_band):
     for which in range(SWITCH_STICK_SIGN):
         if (_switch(a, which, band, axial_band) > 0.0) != (_switch(b, which, band, axial_band) > 0.0):
             mask |= 1 << which
-    if ((a[I_BIT_SPEED] > 0.0) != (b[I_BIT_SPEED] > 0.0)
-            and abs(a[I_BIT_SPEED]) >= band and abs(b[I_BIT_SPEED]) >= band):
+    if _passes_band(a[I_BIT_SPEED], b[I_BIT_SPEED], band):
         mask |= 1 << SWITCH_STICK_SIGN
-    if (a[I_DEPTH] > 0.0 and b[I_DEPTH] > 0.0 and (a[I_BIT_VEL] > 0.0) != (b[I_BIT_VEL] > 0.0)
-            and abs(a[I_BIT_VEL]) >= axial_band and abs(b[I_BIT_VEL]) >= axial_band):
+    if a[I_DEPTH] > 0.0 and b[I_DEPTH] > 0.0 and _passes_band(a[I_BIT_VEL], b[I_BIT_VEL], axial_band):
         mask |= 1 << SWITCH_AXIAL_SIGN
     return mask
+
+
+@njit(_nrt=False)
+def _passes_band(va, vb, width):
+    """Whether a speed goes from one side of zero to the other with neither end inside the band |v| < width."""
+    return (va > 0.0) != (vb > 0.0) and abs(va) >= width and abs(vb) >= width
 
 
 @njit(_nrt=False)

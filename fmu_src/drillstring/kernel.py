@@ -325,28 +325,30 @@ def _axial_hold(z, dz, n, nx, bit_vel, mass, friction_force, m, scratch):
     axial rows hold the accelerations with the full force; they are corrected in place
     (the force enters x'' by -1/M and the modes by -eta(L) + (int eta + C2 r) / M through
     x'', Eqs. 48-49: the bit acceleration is affine in the force).  Returns the share."""
-    gain = scratch[4 + nx:4 + 2 * nx]        # (the torsional rows, filled after this)
+    gain = scratch[4 + nx:4 + 2 * nx]        # modal force per newton (the torsional rows, filled after this)
     for i in range(nx):
         g = m.int_eta_inertia[i]
         for j in range(nx):
             g += m.C2[i, j] * z[1 + j]
         gain[i] = -m.eta_bit[i] + g / mass
+    modal_acc = scratch[4:4 + nx]            # modal acceleration per newton (the axial forces, consumed)
+    for i in range(nx):
+        acc = 0.0
+        for j in range(nx):
+            acc += m.M1_inv[i, j] * gain[j]
+        modal_acc[i] = acc
     bit_acc = dz[n]
     slope = -1.0 / mass
     for i in range(nx):
         bit_acc += m.eta_bit[i] * dz[n + 1 + i]
-        for j in range(nx):
-            slope += m.eta_bit[i] * m.M1_inv[i, j] * gain[j]
+        slope += m.eta_bit[i] * modal_acc[i]
     # bit_acc + slope * (share - 1) F = -u' / t_relax
     share = 1.0 + (-bit_vel / STICK_RELAXATION - bit_acc) / (slope * friction_force)
     share = min(max(share, 0.0), 1.0)
     change = (share - 1.0) * friction_force
     dz[n] -= change / mass
     for i in range(nx):
-        acc = 0.0
-        for j in range(nx):
-            acc += m.M1_inv[i, j] * gain[j]
-        dz[n + 1 + i] += change * acc
+        dz[n + 1 + i] += change * modal_acc[i]
     return share
 
 
